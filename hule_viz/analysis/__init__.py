@@ -1,0 +1,1 @@
+"""hule_viz.analysis"""

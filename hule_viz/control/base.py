@@ -1,0 +1,101 @@
+"""The controller protocol, the measurement every controller receives, and shared kinematics.
+
+Controllers see only sampled signals (quantized joint angles, backward-difference velocities,
+the handle force sensor) and the virtual wall's force computed from them. Kinematics uses the
+controller's nominal Pinocchio model: the exoskeleton's geometry is known exactly, its inertia
+without the person's arm.
+
+Sign conventions (the paper's eq. 21 read physically): ``f_h`` is the wrench the person applies
+to the handle and ``f_c`` the wrench the virtual wall applies to it, both in the world frame,
+linear part first. The paper's f, "the force applied to the HULE from outside" that enters the
+impedance law (eq. 20, 23), is used as the force the HULE exerts on its surroundings,
+f = -(f_h + f_c), so that the robot yields along what pushes it (Appendix A then holds as
+written).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import pinocchio as pin
+
+from hule_viz.sim.trajectory import Reference
+
+__all__ = ["Controller", "Kinematics", "Measurement", "UnknownController"]
+
+
+class UnknownController(ValueError):
+    """A controller name that is not available."""
+
+
+@dataclass(slots=True)
+class Measurement:
+    """Everything a controller may use at one control instant (world frame, linear first)."""
+
+    t: float
+    """Sample time [s]."""
+    q: np.ndarray
+    """Quantized joint positions (n,) [rad]."""
+    qd: np.ndarray
+    """Backward-difference joint velocities (n,) [rad/s]."""
+    x: np.ndarray
+    """End-effector position from q (3,) [m]."""
+    R: np.ndarray
+    """End-effector rotation from q (3, 3)."""
+    J: np.ndarray
+    """End-effector Jacobian (6, n), LOCAL_WORLD_ALIGNED, linear rows first."""
+    xd: np.ndarray
+    """End-effector twist J qd (6,) [m/s, rad/s]."""
+    f_h: np.ndarray
+    """Handle force sensor: wrench of the person on the handle (6,) [N, N m]."""
+    f_c: np.ndarray
+    """Virtual wall wrench on the handle (6,) [N, N m], held for this period."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A torque controller running at the control rate."""
+
+    name: str
+
+    def reset(self, meas: Measurement) -> None:
+        """Initialise internal states (integrators, estimates) at the first sample."""
+
+    def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        """Joint torques (n,) [N m] to hold for the next period."""
+        ...
+
+    def set_params(self, **params: Any) -> None:
+        """Change live parameters (K_d, B_d, gamma, ...) without resetting internal state."""
+
+    def telemetry(self) -> dict[str, Any]:
+        """Quantities worth logging or showing (names to floats or arrays)."""
+        ...
+
+
+class Kinematics:
+    """Forward kinematics and Jacobian of the end-effector frame on a Pinocchio model."""
+
+    def __init__(self, model: pin.Model, frame: str) -> None:
+        self.model = model
+        self.data = model.createData()
+        if not model.existFrame(frame):
+            raise ValueError(f"frame {frame!r} not in the Pinocchio model")
+        self.fid = model.getFrameId(frame)
+
+    def update(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x (3,), R (3, 3), J (6, n)) at q; J is LOCAL_WORLD_ALIGNED, linear first."""
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, self.fid)
+        J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = d.oMf[self.fid]
+        return oMf.translation.copy(), oMf.rotation.copy(), J
+
+    def measure(
+        self, t: float, q: np.ndarray, qd: np.ndarray, f_h: np.ndarray, f_c: np.ndarray
+    ) -> Measurement:
+        x, R, J = self.update(q)
+        return Measurement(t, q, qd, x, R, J, J @ qd, f_h, f_c)

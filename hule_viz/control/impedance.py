@@ -1,0 +1,106 @@
+"""Classical task-space impedance control with computed torque (the reference baseline).
+
+The controller users know (Hogan 1985), in its computed-torque form with inertia shaping: the
+end effector is made to behave as a mass M_d, damper B_d and spring K_d toward the desired pose
+under the external wrench f_ext = f_h + f_c (the person's, measured at the handle, plus the
+virtual wall's):
+
+    M_d (xdd - xdd_d) + B_d (xd - xd_d) + K_d (x - x_d) = f_ext
+    e = [x_d - x; log(R_d R^T)],  e_dot = xd_d - J qd
+    a_x  = xdd_d + M_d^-1 (K_d e + B_d e_dot + f_ext)
+    qdd  = J^T (J J^T)^-1 (a_x - Jdot qd) + N (k_np (q_0 - q) - k_nd qd)
+    tau  = rnea_nominal(q, qd, qdd) - J^T f_h
+
+N = I - J^T (J J^T)^-1 J keeps a weak posture task in the null space of the 7-DoF arm. The
+nominal model lacks the person's arm, so its weight shows up as a steady tracking error: this
+is the baseline that adaptation improves on. M_d is needed because the paper's B_d = 40 I
+applied directly as joint torque (J^T B_d e_dot) to the light wrist links would make the
+sampled loop unstable (T B_d / I_wrist > 2 at T = 1 ms). In joint mode (regulation to the start
+pose) it is computed torque: tau = rnea(q, qd, qdd_d + w^2 (q_d - q) + 2 w (qd_d - qd)).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from hule_viz.config import ImpedanceConfig
+from hule_viz.control.base import Measurement
+from hule_viz.sim.trajectory import Reference
+
+__all__ = ["ImpedanceController"]
+
+
+class ImpedanceController:
+    """Task-space impedance + computed torque on the nominal model (``--controller impedance``)."""
+
+    name = "impedance"
+
+    def __init__(
+        self,
+        model: pin.Model,
+        frame: str,
+        imp: ImpedanceConfig,
+        q_posture: np.ndarray,
+        *,
+        M_d: tuple[float, ...] = (2.0, 2.0, 2.0, 0.1, 0.1, 0.1),
+        omega_joint: float = 20.0,
+        k_np: float = 25.0,
+        k_nd: float = 10.0,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.fid = model.getFrameId(frame)
+        self.K_d = np.asarray(imp.K_d, dtype=float).copy()
+        self.B_d = np.asarray(imp.B_d, dtype=float).copy()
+        self.q_posture = np.asarray(q_posture, dtype=float).copy()
+        self.M_d = np.asarray(M_d, dtype=float)
+        """Desired apparent inertia [kg x3, kg m^2 x3]."""
+        self.omega_joint = omega_joint
+        """Regulator bandwidth [rad/s]."""
+        self.k_np = k_np
+        """Null-space posture stiffness [1/s^2]."""
+        self.k_nd = k_nd
+        """Null-space damping [1/s]."""
+        self._last: dict[str, Any] = {}
+        self._reg = 1e-9 * np.eye(6)
+
+    def reset(self, meas: Measurement) -> None:
+        self._last = {}
+
+    def set_params(self, **params: Any) -> None:
+        for key, value in params.items():
+            if key in ("K_d", "B_d"):
+                setattr(self, key, np.asarray(value, dtype=float).copy())
+
+    def telemetry(self) -> dict[str, Any]:
+        return self._last
+
+    def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        m, d = self.model, self.data
+        q, qd = meas.q, meas.qd
+        n = q.shape[0]
+        if ref.mode == "joint":
+            w = self.omega_joint
+            a = ref.qdd + w * w * (ref.q - q) + 2.0 * w * (ref.qd - qd)
+            return pin.rnea(m, d, q, qd, a)
+        J = meas.J
+        e = np.concatenate([ref.x - meas.x, pin.log3(ref.R @ meas.R.T)])
+        e_dot = ref.xd - meas.xd
+        f_ext = meas.f_h + meas.f_c
+        a_x = ref.xdd + (self.K_d * e + self.B_d * e_dot + f_ext) / self.M_d
+        if n >= 6:
+            # classical acceleration of the frame at qdd = 0 is Jdot qd
+            pin.forwardKinematics(m, d, q, qd, np.zeros(n))
+            a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+            Jpinv = J.T @ np.linalg.inv(J @ J.T + self._reg)  # (n, 6) right pseudo-inverse
+            u = self.k_np * (self.q_posture - q) - self.k_nd * qd
+            qdd = Jpinv @ (a_x - a0.vector - J @ u) + u  # = J+ (..) + (I - J+ J) u
+        else:
+            # fewer joints than task rows (the 1-DoF paddle): least squares
+            qdd = np.linalg.lstsq(J, a_x, rcond=None)[0]
+        tau = pin.rnea(m, d, q, qd, qdd) - J.T @ meas.f_h
+        self._last = {"a_x": a_x}
+        return tau

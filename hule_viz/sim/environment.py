@@ -1,0 +1,174 @@
+"""The virtual environment: a unilateral planar wall, its damping element, and its energy.
+
+Paper eq. 27-33. The wall is the half-space n.x < z_e (n the outward unit normal). Its
+penetration is delta = z_e - n.x [m], penetration velocity v = d(delta)/dt and acceleration
+a = d(v)/dt. The contact force, pushing the handle out along n, is
+
+    f_c = f_s + f_damp,   f_s = k_e delta                    (eq. 28, 32)
+    f_damp = m_e a, m_e = m_d if a v >= 0 else 0             (n = 1, varying virtual mass, eq. 29)
+    f_damp = b_e v                                           (n = 2, virtual damping, eq. 31)
+
+while delta > 0, else 0. A wall cannot pull, so f_c is clipped at 0 from below (the paper does
+not say; a real unilateral wall does this). Everything is computed from SAMPLED signals at the
+control rate, as on the device: delta from the quantized encoders through the kinematics, v and
+a by backward differences (a low-pass filtered, since a double difference of encoder counts is
+mostly noise). The force is then held by the zero-order hold for one period.
+
+Energy (eq. 27): E_c(t) = int f_c v dt, the energy the environment has absorbed; passive while
+E_c >= 0. Because f_c is constant over each period, int f_c v dt over the period equals
+f_c,k (delta(t_k+1) - delta(t_k)) exactly, with delta the TRUE penetration (MuJoCo's state).
+``E_hat`` is the device's own estimate, f_c,k v_k T with sampled v.
+
+TDPA (Hannaford & Ryu, IEEE T-RA 2002; THEORY section 7) as a fourth element: a passivity
+observer on this port and a variable damper alpha that removes observed generated energy:
+E(k) = T sum_{j<=k} f_s(j) v(j) + T sum_{j<k} alpha(j) v(j)^2; alpha(k) = -E(k) / (T v(k)^2)
+if E(k) < 0, saturated at ``tdpa_alpha_max`` and off for |v| below ``tdpa_v_min``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hule_viz.config import EnvConfig
+
+__all__ = ["EnvStep", "VirtualWall"]
+
+
+@dataclass(slots=True)
+class EnvStep:
+    """The environment's output at one control instant (all scalars along the normal)."""
+
+    f_c: float
+    """Contact force magnitude pushing out along n [N] (held for one period)."""
+    delta: float
+    """Sampled penetration [m] (> 0 in contact)."""
+    v: float
+    """Sampled penetration velocity [m/s]."""
+    a: float
+    """Filtered sampled penetration acceleration [m/s^2]."""
+    f_s: float
+    """Spring part k_e delta [N]."""
+    f_damp: float
+    """Damping-element part [N] (incl. the TDPA damper)."""
+    in_contact: bool
+
+
+class VirtualWall:
+    """Wall + damping element + energy bookkeeping. One instance per session."""
+
+    def __init__(self, cfg: EnvConfig, z_e: float, T: float, enabled: bool = True) -> None:
+        self.cfg = cfg
+        self.T = T
+        self.enabled = enabled
+        self.z_e = float(z_e)
+        n = np.asarray(cfg.normal, dtype=float)
+        self.n = n / np.linalg.norm(n)
+        fc = cfg.accel_filter_hz
+        self._beta = 1.0 - math.exp(-2.0 * math.pi * fc * T) if fc > 0 else 1.0
+        self.tdpa_v_min = 1e-4
+        """Below this sampled speed [m/s] the TDPA damper is off (guard against 1/v^2)."""
+        self.reset()
+
+    def reset(self, x_true: np.ndarray | None = None, x_meas: np.ndarray | None = None) -> None:
+        """Clear histories and energies; ``x_*`` prime the difference filters [m]."""
+        self._delta_prev = self.penetration(x_meas) if x_meas is not None else None
+        self._v_prev = 0.0
+        self._a_f = 0.0
+        self._f_held = 0.0
+        self._delta_true = self.penetration(x_true) if x_true is not None else 0.0
+        self.E_c = 0.0
+        self.E_hat = 0.0
+        self.E_min = 0.0
+        self.E_spring_peak = 0.0
+        self.delta_max = 0.0
+        self.f_max = 0.0
+        self._po = 0.0  # TDPA observer energy [J]
+        self._alpha = 0.0
+        self._po_prev_term = 0.0
+
+    def penetration(self, x: np.ndarray) -> float:
+        """delta = z_e - n.x [m]."""
+        return self.z_e - float(self.n @ x)
+
+    def wrench(self, f_c: float) -> np.ndarray:
+        """World wrench (6,) [N, N m] on the handle for contact force ``f_c`` [N]."""
+        w = np.zeros(6)
+        w[:3] = f_c * self.n
+        return w
+
+    def update(self, x_meas: np.ndarray) -> EnvStep:
+        """Compute the contact force from the sampled end-effector position ``x_meas`` [m]."""
+        cfg = self.cfg
+        T = self.T
+        delta = self.penetration(x_meas)
+        if self._delta_prev is None:
+            self._delta_prev = delta
+        v = (delta - self._delta_prev) / T
+        a_raw = (v - self._v_prev) / T
+        self._a_f += self._beta * (a_raw - self._a_f)
+        a = self._a_f
+        self._delta_prev = delta
+        self._v_prev = v
+        in_contact = self.enabled and delta > 0.0
+        f_s = f_damp = 0.0
+        if in_contact:
+            f_s = cfg.k_e * delta
+            el = cfg.element
+            if el == "damping":
+                f_damp = cfg.b_e * v
+            elif el == "mass":
+                f_damp = cfg.m_d * a if a * v >= 0.0 else 0.0  # eq. 29: m_e switch
+            elif el == "tdpa":
+                f_damp = self._tdpa(f_s, v)
+        elif cfg.element == "tdpa":
+            self._po = 0.0  # a new contact starts a new observation
+            self._po_prev_term = 0.0
+        f_c = max(0.0, f_s + f_damp) if in_contact else 0.0
+        self._f_held = f_c
+        self.E_hat += f_c * v * T
+        self.f_max = max(self.f_max, f_c)
+        if delta > self.delta_max:
+            self.delta_max = delta
+        return EnvStep(f_c, delta, v, a, f_s, f_damp, in_contact)
+
+    def _tdpa(self, f_s: float, v: float) -> float:
+        T = self.T
+        # E(k) = T sum f v (j <= k) + T sum alpha v^2 (j < k)
+        self._po += T * f_s * v + self._po_prev_term
+        alpha = 0.0
+        if self._po < 0.0 and abs(v) > self.tdpa_v_min:
+            alpha = min(-self._po / (T * v * v), self.cfg.tdpa_alpha_max)
+        self._alpha = alpha
+        self._po_prev_term = T * alpha * v * v
+        return alpha * v
+
+    def integrate_energy(self, x_true_next: np.ndarray) -> float:
+        """Add f_c,k (delta(t_k+1) - delta(t_k)) with the TRUE penetration; returns E_c [J]."""
+        d_next = self.penetration(x_true_next)
+        self.E_c += self._f_held * (d_next - self._delta_true)
+        self._delta_true = d_next
+        if self.E_c < self.E_min:
+            self.E_min = self.E_c
+        if d_next > 0.0 and self.enabled:
+            e_spring = 0.5 * self.cfg.k_e * d_next * d_next
+            if e_spring > self.E_spring_peak:
+                self.E_spring_peak = e_spring
+        return self.E_c
+
+    @property
+    def eps(self) -> float:
+        """Passivity tolerance [J]: max(eps_min, eps_fraction x peak stored spring energy)."""
+        return max(self.cfg.eps_min, self.cfg.eps_fraction * self.E_spring_peak)
+
+    @property
+    def passive(self) -> bool:
+        """min_t E_c(t) >= -eps (THEORY section 6)."""
+        return self.E_min >= -self.eps
+
+    @property
+    def alpha(self) -> float:
+        """Current TDPA damping [Ns/m]."""
+        return self._alpha

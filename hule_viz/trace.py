@@ -1,0 +1,72 @@
+"""In-memory traces at the control rate: named columns in one growing float64 table.
+
+Scalar channels take one column, vector channels several (``x`` -> ``x0, x1, x2``). The table
+grows by doubling, so appending costs a few hundred ns per channel; ``max_rows`` turns it into
+a rolling window (the live page keeps the last minutes, headless runs keep everything).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["Trace"]
+
+
+class Trace:
+    """A table of control-rate samples with named (possibly vector) channels."""
+
+    def __init__(
+        self, channels: Sequence[tuple[str, int]], capacity: int = 4096, max_rows: int = 0
+    ) -> None:
+        self.channels: dict[str, slice] = {}
+        self.columns: list[str] = []
+        col = 0
+        for name, width in channels:
+            self.channels[name] = slice(col, col + width)
+            self.columns += [name] if width == 1 else [f"{name}{i}" for i in range(width)]
+            col += width
+        self.width = col
+        self.max_rows = max_rows
+        self._buf = np.zeros((max(capacity, 16), col))
+        self._n = 0
+        self._start = 0  # rows dropped from the front (rolling mode)
+        self.row = np.zeros(col)
+        """Scratch row: fill it, then call :meth:`commit`."""
+
+    def __len__(self) -> int:
+        return self._n - self._start
+
+    def commit(self) -> None:
+        """Append the scratch row."""
+        if self._n == len(self._buf):
+            live = self._n - self._start
+            if self.max_rows and live >= self.max_rows:
+                keep = self.max_rows // 2
+                self._buf[:keep] = self._buf[self._n - keep : self._n]
+                self._start, self._n = 0, keep
+            else:
+                grown = np.zeros((2 * len(self._buf), self.width))
+                grown[:live] = self._buf[self._start : self._n]
+                self._buf, self._start, self._n = grown, 0, live
+        self._buf[self._n] = self.row
+        self._n += 1
+
+    def table(self) -> np.ndarray:
+        """All rows kept (a view; copy before mutating), shape (rows, width)."""
+        return self._buf[self._start : self._n]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Column(s) of channel ``name``: (rows,) for scalars, (rows, width) for vectors."""
+        sl = self.channels[name]
+        block = self._buf[self._start : self._n, sl]
+        return block[:, 0] if sl.stop - sl.start == 1 else block
+
+    def tail(self, rows: int) -> np.ndarray:
+        """The last ``rows`` rows (copy)."""
+        lo = max(self._start, self._n - rows)
+        return self._buf[lo : self._n].copy()
+
+    def clear(self) -> None:
+        self._n = self._start = 0
