@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hule_viz.control import _kernels
 from hule_viz.control.regressor import actuator_phi
 
 __all__ = [
@@ -423,6 +424,14 @@ class NaturalAdaptation:
         if not dt >= 0.0:
             raise ValueError(f"dt must be >= 0 s, got {dt}")
         C = self._C
+        if _kernels.AVAILABLE:
+            C_new, ok = _kernels.nal_taylor_step(
+                C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA
+            )
+            if ok:
+                self._C = C_new
+                self._invalidate()
+                return
         # B = (dt / (2 gamma)) C^T S C, so that L+ = C expm(2 B) C^T; S is linear in s
         S = ((s * (0.5 * dt * self._inv_gamma)[:, None]) @ _K_S).reshape(self._n, 4, 4)
         B = np.swapaxes(C, -1, -2) @ S @ C

@@ -46,9 +46,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from hule_viz.control import _kernels
 from hule_viz.control.base import Measurement
 from hule_viz.control.nal import NaturalAdaptation, bregman_logdet_batch, phi_to_L_batch
 from hule_viz.control.regressor import (
+    G0,
     actuator_inertia,
     mass_matrix,
     phi_from_inertia,
@@ -113,6 +115,7 @@ class VdcController:
         lambda_joint: float = 10.0,
         qdd_filter_hz: float = 40.0,
         k_null: float = 0.0,
+        use_kernels: bool = True,
     ) -> None:
         self.robot = robot
         self.model = robot.pin_nominal
@@ -127,6 +130,8 @@ class VdcController:
         """Regulator gain [1/s] (Fig. 3b)."""
         self.k_null = k_null
         """Optional null-space posture gain [1/s] added to qd_r (0 = the paper's eq. 18)."""
+        self.use_kernels = use_kernels and _kernels.AVAILABLE
+        """Run the compiled kernels (same arithmetic as the numpy reference path)."""
         self._beta = 1.0 - math.exp(-2.0 * math.pi * qdd_filter_hz * self.T)
         self.phi_nominal = link_parameters(robot.pin_nominal)
         self.phi_true = link_parameters(robot.pin_model)
@@ -139,6 +144,10 @@ class VdcController:
         self.fid = self.model.getFrameId(robot.ee_frame)
         self._Xinv = np.zeros((self.n, 6, 6))  # world (about the origin) -> {B_i} coordinates
         self._Sp = np.zeros((self.n, 3, 3))
+        placements = [self.model.jointPlacements[j] for j in self._jids]
+        self._place_R = np.array([M.rotation for M in placements])
+        self._place_p = np.array([M.translation for M in placements])
+        self._axes = np.asarray(robot.joint_axes, dtype=float).copy()
         self._zero_state()
 
     # ------------------------------------------------------------------ protocol
@@ -215,14 +224,38 @@ class VdcController:
         x_ee: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint torques of eq. 14 and the adaptation signals (s_B (n, 10), s_a (n, 10))."""
-        m, d = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(m, d, q, qd)
-        Jw = d.J  # (6, n) world frame, about the origin, linear first
-        dJw = d.dJ
-        oMi = d.oMi
-        jids = self._jids
-        RT = np.array([oMi[j].rotation for j in jids]).transpose(0, 2, 1)  # (n, 3, 3) R_WB^T
-        p = np.array([oMi[j].translation for j in jids])  # (n, 3)
+        if self.use_kernels:
+            tau_a_r, e_V, s_B = _kernels.vdc_step(
+                q, qd, qd_r, qdd_r, self.rb.phi, self.int_eV, self.K_D, self.K_I, f_d, x_ee, G0,
+                self._place_R, self._place_p, self._axes,
+            )  # fmt: skip
+        else:
+            m, d = self.model, self.data
+            pin.computeJointJacobiansTimeVariation(m, d, q, qd)
+            R = np.array([d.oMi[j].rotation for j in self._jids])  # (n, 3, 3) R_WB
+            p = np.array([d.oMi[j].translation for j in self._jids])  # (n, 3)
+            tau_a_r, e_V, s_B = self._forces_numpy(d.J, d.dJ, R, p, qd, qd_r, qdd_r, f_d, x_ee)
+        e_a = qd_r - qd
+        W_a = qdd_r[:, None] * _Z_WEIGHTS  # (n, 10), eq. 16
+        I_m_hat = self.act.phi @ _Z_WEIGHTS
+        tau_star = I_m_hat * qdd_r + self.k_d * e_a + self.k_I * self.int_ea
+        self.e_V, self.e_a = e_V, e_a
+        return tau_star + tau_a_r, s_B, W_a * e_a[:, None]
+
+    def _forces_numpy(
+        self,
+        Jw: np.ndarray,
+        dJw: np.ndarray,
+        R: np.ndarray,
+        p: np.ndarray,
+        qd: np.ndarray,
+        qd_r: np.ndarray,
+        qdd_r: np.ndarray,
+        f_d: np.ndarray,
+        x_ee: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference numpy form of :func:`hule_viz.control._kernels.vdc_forces`."""
+        RT = R.transpose(0, 2, 1)
         Sp = self._Sp
         Sp[:, 0, 1], Sp[:, 0, 2], Sp[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
         Sp[:, 1, 0], Sp[:, 2, 0], Sp[:, 2, 1] = p[:, 2], -p[:, 1], p[:, 0]
@@ -235,20 +268,13 @@ class VdcController:
         V, V_r, dV_r = np.einsum("nij,kjn->kni", Xinv, Vw)
         dV_r -= np.einsum("ijk,nj,nk->ni", _CRM, V, V_r)  # derivative of X^-1 along the motion
         e_V = V_r - V
-        W = regressor_batch(dV_r, V_r, V[:, 3:], RT.transpose(0, 2, 1))
+        W = regressor_batch(dV_r, V_r, V[:, 3:], R)
         F_star = (W @ self.rb.phi[:, :, None])[:, :, 0] + self.K_D * e_V + self.K_I * self.int_eV
         Fw = np.einsum("nji,nj->ni", Xinv, F_star)  # body wrenches -> world, about the origin
         tip = np.concatenate([f_d[:3], f_d[3:] + _skew(x_ee) @ f_d[:3]])
         F_cut = np.cumsum(Fw[::-1], axis=0)[::-1] + tip  # wrench at cut i: links i..n + tip
         tau_a_r = np.einsum("in,ni->n", Jw, F_cut)  # kappa_i^T ^{B_i}F_r
-        e_a = qd_r - qd
-        W_a = qdd_r[:, None] * _Z_WEIGHTS  # (n, 10), eq. 16
-        I_m_hat = self.act.phi @ _Z_WEIGHTS
-        tau_star = I_m_hat * qdd_r + self.k_d * e_a + self.k_I * self.int_ea
-        self.e_V, self.e_a = e_V, e_a
-        s_B = np.einsum("nij,ni->nj", W, e_V)
-        s_a = W_a * e_a[:, None]
-        return tau_star + tau_a_r, s_B, s_a
+        return tau_a_r, e_V, np.einsum("nij,ni->nj", W, e_V)
 
     # ------------------------------------------------------------------ telemetry
     def accompanying_function(self) -> float:

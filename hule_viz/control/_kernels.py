@@ -1,0 +1,274 @@
+"""Compiled inner loops of the VDC controller (numba), same mathematics as the numpy code.
+
+At 1 kHz over 7 links the numpy formulation of :mod:`hule_viz.control.vdc` pays ~2 us of
+interpreter overhead per array operation; these kernels do the same arithmetic in one compiled
+call. ``tests/test_vdc.py`` checks them against the numpy reference to rounding level.
+If numba is not importable, ``AVAILABLE`` is False and the numpy path is used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from numba import njit
+
+    AVAILABLE = True
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    AVAILABLE = False
+
+    def njit(*args, **kwargs):  # type: ignore[no-untyped-def]
+        def wrap(f):  # type: ignore[no-untyped-def]
+            return f
+
+        return wrap
+
+
+__all__ = ["AVAILABLE", "nal_taylor_step", "vdc_forces"]
+
+
+@njit(cache=True, fastmath=False)
+def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float):  # type: ignore[no-untyped-def]
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True, fastmath=False)
+def vdc_forces(  # type: ignore[no-untyped-def]
+    Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0
+):
+    """Eq. 6-12 and the force recursion: (kappa^T ^{B_i}F_r (n,), e_V (n, 6), s_B (n, 10)).
+
+    Jw, dJw (6, n): world Jacobian and its time variation (about the origin, linear first);
+    R (n, 3, 3) R_WB and p (n, 3) of each joint frame {B_i}; phi (n, 10) estimates; g0 the
+    world anti-gravity vector. Same conventions as :mod:`hule_viz.control.regressor`.
+    """
+    n = qd.shape[0]
+    e_V = np.zeros((n, 6))
+    s_B = np.zeros((n, 10))
+    Fw = np.zeros((n, 6))
+    V = np.zeros(6)
+    Vr = np.zeros(6)
+    dVr = np.zeros(6)
+    W = np.zeros((6, 10))
+    for i in range(n):
+        for k in range(6):
+            V[k] += Jw[k, i] * qd[i]
+            Vr[k] += Jw[k, i] * qd_r[i]
+            dVr[k] += Jw[k, i] * qdd_r[i] + dJw[k, i] * qd_r[i]
+        # world (about the origin) -> body: v_B = R^T (v + w x p), w_B = R^T w
+        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+        b = np.zeros((3, 6))  # rows: V, V_r, dV_r in body coordinates
+        for r, src in enumerate((V, Vr, dVr)):
+            c0, c1, c2 = _cross(src[3], src[4], src[5], px, py, pz)
+            lv0, lv1, lv2 = src[0] + c0, src[1] + c1, src[2] + c2
+            for a in range(3):
+                b[r, a] = R[i, 0, a] * lv0 + R[i, 1, a] * lv1 + R[i, 2, a] * lv2
+                b[r, 3 + a] = R[i, 0, a] * src[3] + R[i, 1, a] * src[4] + R[i, 2, a] * src[5]
+        v0, v1, v2, w0, w1, w2 = b[0, 0], b[0, 1], b[0, 2], b[0, 3], b[0, 4], b[0, 5]
+        u0, u1, u2, z0, z1, z2 = b[1, 0], b[1, 1], b[1, 2], b[1, 3], b[1, 4], b[1, 5]
+        # d/dt of the body components along the actual motion: dV_r -= V x V_r (motion cross)
+        c0, c1, c2 = _cross(w0, w1, w2, u0, u1, u2)
+        d0, d1, d2 = _cross(v0, v1, v2, z0, z1, z2)
+        e0, e1, e2 = _cross(w0, w1, w2, z0, z1, z2)
+        av0, av1, av2 = b[2, 0] - c0 - d0, b[2, 1] - c1 - d1, b[2, 2] - c2 - d2
+        aw0, aw1, aw2 = b[2, 3] - e0, b[2, 4] - e1, b[2, 5] - e2
+        # gravity in the body frame g = R^T g0
+        g_0 = R[i, 0, 0] * g0[0] + R[i, 1, 0] * g0[1] + R[i, 2, 0] * g0[2]
+        g_1 = R[i, 0, 1] * g0[0] + R[i, 1, 1] * g0[1] + R[i, 2, 1] * g0[2]
+        g_2 = R[i, 0, 2] * g0[0] + R[i, 1, 2] * g0[1] + R[i, 2, 2] * g0[2]
+        # regressor (eq. 12): alpha = a_v + w x v_r + g, beta = a_w + w x w_r
+        c0, c1, c2 = _cross(w0, w1, w2, u0, u1, u2)
+        al0, al1, al2 = av0 + c0 + g_0, av1 + c1 + g_1, av2 + c2 + g_2
+        be0, be1, be2 = aw0 + e0, aw1 + e1, aw2 + e2
+        W[:, :] = 0.0
+        W[0, 0], W[1, 0], W[2, 0] = al0, al1, al2
+        # force rows, h: S(a_w) + S(w) S(w_r); S(w)S(w_r) = w_r w^T - (w . w_r) E3
+        wz = w0 * z0 + w1 * z1 + w2 * z2
+        W[0, 1], W[0, 2], W[0, 3] = z0 * w0 - wz, -aw2 + z0 * w1, aw1 + z0 * w2
+        W[1, 1], W[1, 2], W[1, 3] = aw2 + z1 * w0, z1 * w1 - wz, -aw0 + z1 * w2
+        W[2, 1], W[2, 2], W[2, 3] = -aw1 + z2 * w0, aw0 + z2 * w1, z2 * w2 - wz
+        # moment rows, h: -S(alpha)
+        W[3, 2], W[3, 3] = al2, -al1
+        W[4, 1], W[4, 3] = -al2, al0
+        W[5, 1], W[5, 2] = al1, -al0
+        # moment rows, I: Y(beta) + S(w) Y(w_r), I x = Y(x) [xx, yy, zz, xy, yz, xz]
+        # Y(x) = [[x0, 0, 0, x1, 0, x2], [0, x1, 0, x0, x2, 0], [0, 0, x2, 0, x1, x0]]
+        Y0 = (z0, 0.0, 0.0, z1, 0.0, z2)
+        Y1 = (0.0, z1, 0.0, z0, z2, 0.0)
+        Y2 = (0.0, 0.0, z2, 0.0, z1, z0)
+        for c in range(6):
+            s0, s1, s2 = _cross(w0, w1, w2, Y0[c], Y1[c], Y2[c])
+            W[3, 4 + c] = s0
+            W[4, 4 + c] = s1
+            W[5, 4 + c] = s2
+        W[3, 4] += be0
+        W[3, 7] += be1
+        W[3, 9] += be2
+        W[4, 5] += be1
+        W[4, 7] += be0
+        W[4, 8] += be2
+        W[5, 6] += be2
+        W[5, 8] += be1
+        W[5, 9] += be0
+        ev = (u0 - v0, u1 - v1, u2 - v2, z0 - w0, z1 - w1, z2 - w2)
+        F = np.zeros(6)
+        for r in range(6):
+            acc = 0.0
+            for c in range(10):
+                acc += W[r, c] * phi[i, c]
+            e_V[i, r] = ev[r]
+            F[r] = acc + K_D * ev[r] + K_I * int_eV[i, r]
+        for c in range(10):
+            acc = 0.0
+            for r in range(6):
+                acc += W[r, c] * ev[r]
+            s_B[i, c] = acc
+        # body wrench -> world about the origin: f_w = R f, m_w = R m + p x f_w
+        for a in range(3):
+            Fw[i, a] = R[i, a, 0] * F[0] + R[i, a, 1] * F[1] + R[i, a, 2] * F[2]
+            Fw[i, 3 + a] = R[i, a, 0] * F[3] + R[i, a, 1] * F[4] + R[i, a, 2] * F[5]
+        c0, c1, c2 = _cross(px, py, pz, Fw[i, 0], Fw[i, 1], Fw[i, 2])
+        Fw[i, 3] += c0
+        Fw[i, 4] += c1
+        Fw[i, 5] += c2
+    # tip wrench ^{T7}F_r = f_d at the end effector, then the cut wrenches tip to base
+    c0, c1, c2 = _cross(x_ee[0], x_ee[1], x_ee[2], f_d[0], f_d[1], f_d[2])
+    cut = np.array([f_d[0], f_d[1], f_d[2], f_d[3] + c0, f_d[4] + c1, f_d[5] + c2])
+    tau = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        acc = 0.0
+        for k in range(6):
+            cut[k] += Fw[i, k]
+            acc += Jw[k, i] * cut[k]
+        tau[i] = acc
+    return tau, e_V, s_B
+
+
+@njit(cache=True, fastmath=False)
+def nal_taylor_step(C, s, k, theta_max):  # type: ignore[no-untyped-def]
+    """C+ = C expm(B), B = k_i C^T S(s_i) C, by a degree-4 Taylor series (nal.py, Lemma 1).
+
+    C (n, 4, 4), s (n, 10), k (n,) = dt / (2 gamma). Returns (C+, ok); ok is False when some
+    ||B||_F exceeds ``theta_max`` (the caller then takes the exact eigendecomposition path).
+    """
+    n = C.shape[0]
+    out = np.empty_like(C)
+    S = np.zeros((4, 4))
+    B = np.zeros((4, 4))
+    M = np.zeros((4, 4))
+    T = np.zeros((4, 4))
+    for i in range(n):
+        sm, sh0, sh1, sh2 = s[i, 0], s[i, 1], s[i, 2], s[i, 3]
+        gxx, gyy, gzz = s[i, 4], s[i, 5], s[i, 6]
+        gxy, gyz, gxz = 0.5 * s[i, 7], 0.5 * s[i, 8], 0.5 * s[i, 9]
+        tr = gxx + gyy + gzz
+        S[0, 0], S[1, 1], S[2, 2] = tr - gxx, tr - gyy, tr - gzz
+        S[0, 1] = S[1, 0] = -gxy
+        S[1, 2] = S[2, 1] = -gyz
+        S[0, 2] = S[2, 0] = -gxz
+        S[0, 3] = S[3, 0] = 0.5 * sh0
+        S[1, 3] = S[3, 1] = 0.5 * sh1
+        S[2, 3] = S[3, 2] = 0.5 * sh2
+        S[3, 3] = sm
+        # B = k C^T S C
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += S[a, c] * C[i, c, b]
+                T[a, b] = acc
+        theta = 0.0
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += C[i, c, a] * T[c, b]
+                B[a, b] = k[i] * acc
+                theta += B[a, b] * B[a, b]
+        if not theta <= theta_max * theta_max:  # also catches NaN
+            return out, False
+        # M = I + B (I + B/2 (I + B/3 (I + B/4))) (Horner)
+        for coef in (0.25, 1.0 / 3.0, 0.5, 1.0):
+            for a in range(4):
+                for b in range(4):
+                    acc = 0.0
+                    if coef == 0.25:
+                        acc = B[a, b] * coef
+                    else:
+                        for c in range(4):
+                            acc += B[a, c] * M[c, b]
+                        acc *= coef
+                    T[a, b] = acc + (1.0 if a == b else 0.0)
+            M[:, :] = T
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += C[i, a, c] * M[c, b]
+                out[i, a, b] = acc
+    return out, True
+
+
+@njit(cache=True, fastmath=False)
+def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-def]
+    """Serial-chain kinematics of the joint frames, as Pinocchio computes them.
+
+    place_R (n, 3, 3), place_p (n, 3): each joint's placement in its parent joint frame;
+    axes (n, 3): the revolute axis of each joint in its own frame (kappa_i, eq. 7).
+    Returns R (n, 3, 3) R_WB, p (n, 3), the world Jacobian Jw (6, n) about the origin (linear
+    first) and its time derivative dJw (6, n) at joint velocities qd.
+    """
+    n = q.shape[0]
+    R = np.zeros((n, 3, 3))
+    p = np.zeros((n, 3))
+    Jw = np.zeros((6, n))
+    dJw = np.zeros((6, n))
+    Rp = np.eye(3)
+    pp = np.zeros(3)
+    w = np.zeros(3)  # world angular velocity of the parent link
+    vp = np.zeros(3)  # world velocity of the parent joint origin
+    for i in range(n):
+        # R_i = R_{i-1} place_R_i Rot(axis_i, q_i); p_i = p_{i-1} + R_{i-1} place_p_i
+        A = Rp @ place_R[i]
+        pi = pp + Rp @ place_p[i]
+        ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
+        c, s = np.cos(q[i]), np.sin(q[i])
+        C1 = 1.0 - c
+        Rot = np.array(
+            [
+                [c + ux * ux * C1, ux * uy * C1 - uz * s, ux * uz * C1 + uy * s],
+                [uy * ux * C1 + uz * s, c + uy * uy * C1, uy * uz * C1 - ux * s],
+                [uz * ux * C1 - uy * s, uz * uy * C1 + ux * s, c + uz * uz * C1],
+            ]
+        )
+        Ri = A @ Rot
+        a = A @ axes[i]  # world joint axis (the rotation about it does not move it)
+        # the joint origin moves with the parent link
+        c0, c1, c2 = _cross(w[0], w[1], w[2], pi[0] - pp[0], pi[1] - pp[1], pi[2] - pp[2])
+        v_i = np.array([vp[0] + c0, vp[1] + c1, vp[2] + c2])
+        # column i: angular a, linear about the origin p_i x a
+        l0, l1, l2 = _cross(pi[0], pi[1], pi[2], a[0], a[1], a[2])
+        # da/dt = w_parent x a (the axis is fixed in the parent link)
+        da0, da1, da2 = _cross(w[0], w[1], w[2], a[0], a[1], a[2])
+        # d/dt (p x a) = pdot x a + p x adot
+        e0, e1, e2 = _cross(v_i[0], v_i[1], v_i[2], a[0], a[1], a[2])
+        f0, f1, f2 = _cross(pi[0], pi[1], pi[2], da0, da1, da2)
+        Jw[0, i], Jw[1, i], Jw[2, i], Jw[3, i], Jw[4, i], Jw[5, i] = l0, l1, l2, a[0], a[1], a[2]
+        dJw[0, i], dJw[1, i], dJw[2, i] = e0 + f0, e1 + f1, e2 + f2
+        dJw[3, i], dJw[4, i], dJw[5, i] = da0, da1, da2
+        R[i] = Ri
+        p[i] = pi
+        w = w + a * qd[i]
+        vp = v_i
+        Rp = Ri
+        pp = pi
+    return R, p, Jw, dJw
+
+
+@njit(cache=True, fastmath=False)
+def vdc_step(  # type: ignore[no-untyped-def]
+    q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes
+):
+    """chain_kinematics + vdc_forces in one compiled call: (tau_a_r, e_V, s_B)."""
+    R, p, Jw, dJw = chain_kinematics(q, qd, place_R, place_p, axes)
+    return vdc_forces(Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0)
