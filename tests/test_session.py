@@ -1,0 +1,113 @@
+"""Session: stepping, divergence detection and recovery, live parameters, summaries."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hule_viz.config import SessionConfig
+from hule_viz.control.base import Measurement
+from hule_viz.params import ParamError
+from hule_viz.session import Session
+from hule_viz.sim.trajectory import Reference
+
+DESIGN_KEYS = {"passive", "E_c_min", "f_max", "rms", "sim_time_s", "wall_time_s",
+               "realtime_factor", "diverged"}  # fmt: skip
+
+
+class Bad:
+    """A controller that misbehaves after ``after`` steps: NaN or a huge torque."""
+
+    name = "bad"
+
+    def __init__(self, kind: str, after: int = 5) -> None:
+        self.kind, self.after, self.k = kind, after, 0
+
+    def reset(self, meas: Measurement) -> None:
+        self.k = 0
+
+    def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        self.k += 1
+        tau = np.zeros(meas.q.shape[0])
+        if self.k > self.after:
+            tau[:] = math.nan if self.kind == "nan" else 1e9
+        return tau
+
+    def set_params(self, **params: Any) -> None:
+        pass
+
+    def telemetry(self) -> dict[str, Any]:
+        return {}
+
+
+@pytest.fixture(scope="module")
+def session() -> Session:
+    return Session(SessionConfig(controller="impedance", scenario="wall"))
+
+
+@pytest.mark.parametrize("kind", ["nan", "huge"])
+def test_divergence_detected_within_one_step_and_recoverable(kind: str) -> None:
+    s = Session(SessionConfig(controller="impedance", scenario="wall", t_reg=0.2))
+    good = s.controller
+    s.controller = Bad(kind, after=5)
+    s.controller.reset(None)  # type: ignore[arg-type]
+    result = s.run(0.1)
+    assert result["diverged"] and s.diverged
+    # the saturated huge torque needs a few steps to reach the speed bound; NaN is caught at once
+    limit = 6 if kind == "nan" else 60
+    assert len(s.trace) <= limit, len(s.trace)
+    assert s.reason
+    assert not result["passive"] and not result["stable"]
+    assert s.step() is False  # stays stopped
+    s.controller = good
+    s.reset()
+    assert not s.diverged
+    assert not s.run(0.3)["diverged"]
+
+
+def test_run_json_keys_and_a_stable_contact(session: Session) -> None:
+    r = session.run()
+    assert set(r) >= DESIGN_KEYS
+    assert set(r["rms"]) == {"e_pz_mm", "e_pxy_mm", "e_o_deg", "tau"}
+    assert r["diverged"] is False
+    assert r["f_max"] > 1.0  # it did touch the wall
+    assert r["sim_time_s"] == pytest.approx(session.t_end, abs=2e-3)
+
+
+def test_set_params_validates_and_applies(session: Session) -> None:
+    with pytest.raises(ParamError, match="k_e"):
+        session.set_params(k_e=-1.0)
+    with pytest.raises(ParamError, match="B_d"):
+        session.set_params(B_d=[1.0, 2.0])
+    with pytest.raises(ParamError, match="not a live parameter"):
+        session.set_params(mass=3.0)
+    before = session.params()
+    with pytest.raises(ParamError):
+        session.set_params(k_e=2000.0, m_d=math.nan)  # all or nothing
+    assert session.params() == before
+    session.set_params(k_e=2500.0, element="damping", b_e=5.0, K_d=[200, 200, 100, 1, 1, 1])
+    p = session.params()
+    assert p["k_e"] == 2500.0 and p["element"] == "damping" and p["K_d"][0] == 200.0
+    assert session.wall.cfg.k_e == 2500.0
+
+
+def test_invalid_config_names_the_field() -> None:
+    with pytest.raises(ParamError, match="t_f"):
+        Session(SessionConfig(t_f=-1.0))
+    with pytest.raises(ParamError, match="controller"):
+        Session(SessionConfig(controller="pid"))  # type: ignore[arg-type]
+
+
+def test_sampled_signals_only() -> None:
+    """The controller's velocity is a difference of quantized angles, not MuJoCo's qvel."""
+    s = Session(SessionConfig(controller="impedance", scenario="square", t_reg=0.1, t_f=1.0))
+    s.run(0.6)
+    q_meas = s.trace["q"]
+    res = 2 * np.pi / s.cfg.plant.counts_per_rev
+    steps = np.round(q_meas / res)
+    np.testing.assert_allclose(q_meas, steps * res, atol=1e-12)  # on the encoder grid
+    samp = s.plant.sample()
+    assert not np.allclose(samp.qd, s.plant.d.qvel[s.robot.dof_adr], atol=1e-9)
