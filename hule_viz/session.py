@@ -293,6 +293,25 @@ class Session:
             self.reset()
         return clean
 
+    def set_hand_target(self, target: Any | None, stiffness: float = 300.0) -> None:
+        """The person's intent: pull the hand toward ``target`` (3,) [m] with ``stiffness`` [N/m].
+
+        ``None`` relaxes the arm (the hand then only loads the handle with its mass and damping).
+        """
+        if target is not None:
+            t = np.asarray(target, dtype=float)
+            if t.shape != (3,) or not np.all(np.isfinite(t)) or np.any(np.abs(t) > 2.0):
+                raise ParamError("hand_target", "must be 3 finite coordinates within 2 m [m]")
+            if not (math.isfinite(stiffness) and 0.0 <= stiffness <= 5000.0):
+                raise ParamError("stiffness", f"{stiffness!r} out of range [0, 5000] N/m")
+            self.cfg.human.intent_target = (float(t[0]), float(t[1]), float(t[2]))
+        else:
+            self.cfg.human.intent_target = None
+        self.cfg.human.intent_stiffness = float(stiffness) if target is not None else 0.0
+        self.plant.set_intent(
+            None if target is None else np.asarray(target, dtype=float), float(stiffness)
+        )
+
     def params(self) -> dict[str, Any]:
         """Current live parameters (JSON-ready)."""
         env, imp = self.cfg.env, self.cfg.impedance
