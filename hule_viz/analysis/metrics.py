@@ -5,7 +5,9 @@ eps = max(eps_min, eps_fraction x the peak spring energy stored in the wall), bo
 output. Stability: the contact settles instead of chattering or growing. Over the last
 ``window`` seconds of the trial, the wall must not be left and re-entered (no chatter), and the
 true penetration's peak-to-peak must be below ``max(0.2 mm, 20 % of its mean)``, and must not
-have grown from the window before. A diverged run is neither passive nor stable.
+have grown from the window before. On the square path, whose lower edge touches the wall once
+per lap, more than one wall entry is a bounce and also unstable. A diverged run is neither
+passive nor stable.
 
 Tracking errors are RMS over the task phase (after the joint regulator), measured with the TRUE
 end-effector pose: e_pz along z, e_pxy the norm in x-y, e_o the orientation error angle, and
@@ -63,7 +65,12 @@ def summarize(session: Session) -> dict[str, Any]:
     e_o = np.linalg.norm(tr["e_o"][task], axis=1) if task.any() else np.zeros(0)
     tau_norm = np.linalg.norm(tr["tau"][task], axis=1) if task.any() else np.zeros(0)
     delta_true = tr["delta_true"]
-    stable, why = stability_verdict(t, delta_true, delta_true > 0.0) if len(tr) else (True, "")
+    inside = delta_true > 0.0
+    entries = int(np.count_nonzero(np.diff(inside.astype(np.int8)) == 1)) + int(inside[:1].any())
+    stable, why = stability_verdict(t, delta_true, inside) if len(tr) else (True, "")
+    if session.cfg.scenario == "square" and entries > 1:
+        # the path touches the wall once per lap: more entries are bounces off the wall
+        stable, why = False, f"bounced: {entries} wall entries in one lap"
     diverged = session.diverged
     sim_time = float(session.plant.time)
     wall_time = float(session.wall_time)
@@ -90,6 +97,7 @@ def summarize(session: Session) -> dict[str, Any]:
         "diverged": bool(diverged),
         "diverge_reason": session.reason,
         "stability": why if not diverged else "diverged",
+        "contact_entries": entries,
         "controller": session.cfg.controller,
         "scenario": session.cfg.scenario,
         "element": session.cfg.env.element,

@@ -56,6 +56,7 @@ from hule_viz.control import _kernels
 from hule_viz.control.regressor import actuator_phi
 
 __all__ = [
+    "AdaptationDiverged",
     "L_to_phi",
     "L_to_phi_batch",
     "NaturalAdaptation",
@@ -278,6 +279,10 @@ def nal_step(L_hat: ArrayLike, S: ArrayLike, dt: float, gamma: float) -> FloatAr
     return 0.5 * (out + out.T)
 
 
+class AdaptationDiverged(ValueError, FloatingPointError):
+    """The discrete NAL step over/underflowed: the closed loop diverged (a result, not a bug)."""
+
+
 # ---------------------------------------------------------------------------------------------
 # Batched estimator
 # ---------------------------------------------------------------------------------------------
@@ -428,7 +433,7 @@ class NaturalAdaptation:
             C_new, ok = _kernels.nal_taylor_step(
                 C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA
             )
-            if ok:
+            if ok and math.isfinite(float(C_new.sum())):
                 self._C = C_new
                 self._invalidate()
                 return
@@ -437,7 +442,9 @@ class NaturalAdaptation:
         B = np.swapaxes(C, -1, -2) @ S @ C
         theta = math.sqrt(float(np.vdot(B, B)))  # >= spectral norm of every B_i
         if not math.isfinite(theta):
-            raise ValueError("natural adaptation step got a non-finite or overflowing signal s")
+            raise AdaptationDiverged(
+                "natural adaptation step got a non-finite or overflowing signal s"
+            )
         if theta <= _TAYLOR_THETA:
             # M = expm(B) by degree-4 Taylor (Horner); remainder <= theta^5/5! e^theta < 1e-17.
             # L+ = (C M)(C M)^T is positive definite for any nonsingular M.
@@ -461,7 +468,7 @@ class NaturalAdaptation:
                 # exp(mu) must neither overflow nor underflow to 0 (that would make L+ singular)
                 finite = math.isfinite(float(C_new.sum())) and float(mu.min()) > -700.0
         if not finite:
-            raise ValueError(
+            raise AdaptationDiverged(
                 "natural adaptation step over/underflowed (dt/gamma * s far too large); "
                 "the estimate was left unchanged"
             )

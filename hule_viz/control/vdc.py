@@ -52,6 +52,7 @@ from hule_viz.control.nal import NaturalAdaptation, bregman_logdet_batch, phi_to
 from hule_viz.control.regressor import (
     G0,
     actuator_inertia,
+    actuator_phi,
     mass_matrix,
     phi_from_inertia,
     regressor_batch,
@@ -140,6 +141,7 @@ class VdcController:
         # the actuators' nominal inertia is the data sheet's: the true armature
         self.act = NaturalAdaptation.for_actuators(self.I_m_true, g.gamma)
         self._L_true = phi_to_L_batch(self.phi_true)
+        self._La_true = phi_to_L_batch(np.stack([actuator_phi(v) for v in self.I_m_true]))
         self._jids = list(range(1, self.model.njoints))
         self.fid = self.model.getFrameId(robot.ee_frame)
         self._Xinv = np.zeros((self.n, 6, 6))  # world (about the origin) -> {B_i} coordinates
@@ -288,6 +290,9 @@ class VdcController:
         g = float(np.min(self.rb.gamma))
         if math.isfinite(g):
             nu += g * float(np.sum(bregman_logdet_batch(self._L_true, self.rb.L)))
+        g_a = float(np.min(self.act.gamma))
+        if math.isfinite(g_a):
+            nu += g_a * float(np.sum(bregman_logdet_batch(self._La_true, self.act.L)))
         return nu
 
     def telemetry(self) -> dict[str, Any]:

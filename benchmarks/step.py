@@ -1,0 +1,212 @@
+"""Cost of one 1 kHz control step, headless: plant alone, + impedance, + VDC (kernels / numpy).
+
+    python benchmarks/step.py                  # 3000 timed steps per configuration
+    python benchmarks/step.py --steps 10000 --json
+    python benchmarks/step.py --profile        # + cProfile of the VDC session step
+
+Each configuration runs the square-path scenario (Fig. 5-7: regulation, then the path into
+the wall) with the default plant: T = 1 ms, 10 MuJoCo substeps per control period. After a
+warm-up (which also loads or compiles the numba kernels) every step is timed on its own with
+``time.perf_counter_ns``; printed are the median, p90 and mean [us] and the real-time factor
+T / step time, from the median (the machine's typical step) and from the mean (what a
+headless run of that many steps achieves, scheduling hiccups included). "plant alone" is
+``Plant.sample`` + ``Plant.advance`` holding the TRUE gravity torques of the start pose (the
+arm stays put; nothing else is computed).
+
+The machine may be shared, so the same run also times a fixed reference workload, 1000 bare
+``mj_step`` calls on the same model (best of 5, before and after). ``ref`` in the table is a
+step's median divided by the cost of 10 bare ``mj_step`` calls (the physics of one control
+period): "plant alone" should then read a little above 1.0 on any machine, and ratios from two
+machines compare where raw microseconds do not.
+
+Targets (issue 3): VDC >= 5x real time (median <= 200 us), aim 20x (<= 50 us);
+plant + impedance >= 10x (<= 100 us).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hule_viz.config import SessionConfig  # noqa: E402
+from hule_viz.model import load_model  # noqa: E402
+from hule_viz.session import Session  # noqa: E402
+from hule_viz.sim.plant import Plant  # noqa: E402
+
+T_CONTROL = 1e-3  # s
+
+
+def reference_workload(repeats: int = 5, n: int = 1000) -> float:
+    """Best-of-``repeats`` time [s] of ``n`` bare mj_step calls on the true hule7 model."""
+    robot = load_model("hule7")
+    m = robot.new_mj_model()
+    m.opt.timestep = T_CONTROL / 10
+    d = mujoco.MjData(m)
+    best = float("inf")
+    for _ in range(repeats):
+        mujoco.mj_resetData(m, d)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _session(controller: str, use_kernels: bool = True) -> Session:
+    s = Session(SessionConfig(scenario="square", controller=controller, t_f=2.0))  # type: ignore[arg-type]
+    if controller == "vdc":
+        s.controller.use_kernels = use_kernels  # type: ignore[attr-defined]
+        s.reset()
+    return s
+
+
+def _plant_step() -> Callable[[], object]:
+    robot = load_model("hule7")
+    plant = Plant(robot, SessionConfig().plant)
+    pm = robot.pin_model
+    tau_g = pin.computeGeneralizedGravity(pm, pm.createData(), robot.q_start.copy())
+
+    def step() -> None:
+        plant.sample()
+        plant.advance(tau_g)
+
+    return step
+
+
+def _session_step(controller: str, use_kernels: bool = True) -> Callable[[], object]:
+    holder = {"s": _session(controller, use_kernels)}
+
+    def step() -> None:
+        s = holder["s"]
+        if s.plant.time >= s.t_end - 2e-3:  # the scenario is over: start it again
+            s.reset()
+        if not s.step():
+            raise RuntimeError(f"{controller} diverged: {s.reason}")
+
+    return step
+
+
+CONFIGS: dict[str, Callable[[], Callable[[], object]]] = {
+    "plant alone": _plant_step,
+    "plant + impedance": lambda: _session_step("impedance"),
+    "plant + VDC (kernels)": lambda: _session_step("vdc", True),
+    "plant + VDC (numpy)": lambda: _session_step("vdc", False),
+}
+
+
+def time_steps(step: Callable[[], object], steps: int, warmup: int) -> np.ndarray:
+    for _ in range(warmup):
+        step()
+    out = np.empty(steps)
+    clock = time.perf_counter_ns
+    for k in range(steps):
+        t0 = clock()
+        step()
+        out[k] = clock() - t0
+    return out * 1e-3  # us
+
+
+def profile_vdc(steps: int, top: int) -> str:
+    step = _session_step("vdc", True)
+    for _ in range(500):
+        step()
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(steps):
+        step()
+    prof.disable()
+    buf = io.StringIO()
+    st = pstats.Stats(prof, stream=buf)
+    st.sort_stats("tottime").print_stats(top)
+    st.sort_stats("cumulative").print_stats(top)
+    return buf.getvalue()
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    ref_before = reference_workload()
+    results: dict[str, dict[str, float]] = {}
+    for name, factory in CONFIGS.items():
+        us = time_steps(factory(), args.steps, args.warmup)
+        results[name] = {
+            "median_us": float(np.median(us)),
+            "p90_us": float(np.percentile(us, 90)),
+            "mean_us": float(np.mean(us)),
+            "realtime_factor_median": T_CONTROL / (float(np.median(us)) * 1e-6),
+            "realtime_factor_mean": T_CONTROL / (float(np.mean(us)) * 1e-6),
+        }
+    ref_after = reference_workload()
+    ref = min(ref_before, ref_after)
+    unit_us = ref / 1000 * 10 * 1e6  # 10 bare mj_step calls [us]
+    for r in results.values():
+        r["ref_ratio"] = r["median_us"] / unit_us
+    vdc = results["plant + VDC (kernels)"]
+    imp = results["plant + impedance"]
+    return {
+        "steps": args.steps,
+        "warmup": args.warmup,
+        "substeps": SessionConfig().plant.substeps,
+        "reference_1000_mj_step_ms": {"before": ref_before * 1e3, "after": ref_after * 1e3},
+        "reference_unit_us": unit_us,
+        "results": results,
+        "targets_met": {
+            "vdc_5x (median <= 200 us)": vdc["median_us"] <= 200.0,
+            "vdc_20x (median <= 50 us)": vdc["median_us"] <= 50.0,
+            "impedance_10x (median <= 100 us)": imp["median_us"] <= 100.0,
+        },
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--steps", type=int, default=3000, help="timed control steps per config")
+    ap.add_argument("--warmup", type=int, default=500, help="untimed steps before timing")
+    ap.add_argument("--profile", action="store_true", help="cProfile the VDC session step")
+    ap.add_argument("--top", type=int, default=18, help="profile entries to print")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args()
+    res = run(args)
+    if args.profile:
+        res["profile"] = profile_vdc(args.steps, args.top)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    r = res["reference_1000_mj_step_ms"]
+    print(
+        f"reference: 1000 mj_step = {r['before']:.2f} ms before, {r['after']:.2f} ms after; "
+        f"unit (10 mj_step) = {res['reference_unit_us']:.1f} us"
+    )
+    print(f"{res['steps']} steps after {res['warmup']} warm-up, {res['substeps']} substeps/step\n")
+    print(
+        f"{'configuration':<24}{'median us':>10}{'p90 us':>9}{'mean us':>9}"
+        f"{'RTF median':>12}{'RTF mean':>10}{'ref':>7}"
+    )
+    for name, v in res["results"].items():
+        print(
+            f"{name:<24}{v['median_us']:>10.1f}{v['p90_us']:>9.1f}{v['mean_us']:>9.1f}"
+            f"{v['realtime_factor_median']:>12.1f}{v['realtime_factor_mean']:>10.1f}"
+            f"{v['ref_ratio']:>7.2f}"
+        )
+    print("\ntargets met:", json.dumps(res["targets_met"]))
+    if args.profile:
+        print("\ncProfile, VDC session step (kernels):\n")
+        print(res["profile"])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
