@@ -239,8 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_delegate("hule_viz.server.app", "cli_serve"))
 
     p = sub.add_parser("api", help="the HTTP API alone (FastAPI under uvicorn)")
-    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1; another exposes the API)")
     p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--recordings", default="recordings", help="recordings directory")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_delegate("hule_viz.server.api", "cli_api"))
 
@@ -263,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("record", help="run a scenario and record it to a file")
     add_session_args(p)
     p.add_argument("--out", required=True, help="recording file")
+    p.add_argument("--decimate", type=int, default=1,
+                   help="store every N-th control-rate row (all rows are hashed)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_delegate("hule_viz.recording", "cli_record"))
 

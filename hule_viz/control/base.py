@@ -90,7 +90,7 @@ class Kinematics:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacement(m, d, self.fid)
-        J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
         oMf = d.oMf[self.fid]
         return oMf.translation.copy(), oMf.rotation.copy(), J
 

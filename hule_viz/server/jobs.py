@@ -1,0 +1,337 @@
+"""Background workers for the HTTP API: headless sessions and long jobs (Z-width sweeps).
+
+Headless sessions (:class:`SessionPool`) step as fast as the CPU allows in worker threads. A
+session is touched by one thread at a time: every operation on it runs under its own lock
+(:meth:`SessionPool.locked`). Memory stays bounded: at most ``max_sessions`` sessions (the least
+recently used idle one is evicted to make room; DELETE frees one at once), and each keeps the
+last ``trace_rows`` rows of its trace.
+
+Jobs (:class:`JobManager`) run a function in a small thread pool, report progress in [0, 1] and
+keep their result; the last ``keep`` finished jobs are remembered.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import datetime as _dt
+import itertools
+import logging
+import secrets
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from hule_viz.config import SessionConfig
+    from hule_viz.recording import Recorder
+    from hule_viz.session import Session
+
+__all__ = [
+    "HeadlessSession",
+    "Job",
+    "JobManager",
+    "PoolFullError",
+    "SessionBusyError",
+    "SessionPool",
+]
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+
+class PoolFullError(RuntimeError):
+    """No room for another session or job: all are busy."""
+
+
+class SessionBusyError(RuntimeError):
+    """The session stayed busy (a run in progress) longer than the caller waits."""
+
+
+def _utc(t: float | None) -> str | None:
+    if t is None:
+        return None
+    return _dt.datetime.fromtimestamp(t, _dt.UTC).isoformat(timespec="milliseconds")
+
+
+def _new_id(prefix: str) -> str:
+    return f"{prefix}{secrets.token_hex(6)}"
+
+
+# ---------------------------------------------------------------------------- sessions
+@dataclass(eq=False)
+class HeadlessSession:
+    """A session owned by the pool. Touch ``session`` only inside :meth:`SessionPool.locked`."""
+
+    id: str
+    session: Session
+    created: float = field(default_factory=time.time)
+    last_used: float = field(default_factory=time.monotonic)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    busy: str = ""
+    """What holds the lock now ("" = idle)."""
+    recorder: Recorder | None = None
+    status: dict[str, Any] = field(default_factory=dict)
+    """State as of the end of the last operation (readable without the lock)."""
+
+    def refresh(self) -> None:
+        """Update :attr:`status` (lock held)."""
+        s = self.session
+        w = s.wall
+        self.status = {
+            "t": float(s.plant.time),
+            "t_end": float(s.t_end),
+            "diverged": bool(s.diverged),
+            "reason": s.reason,
+            "passive": bool(w.passive) and not s.diverged,
+            "in_contact": bool(getattr(s, "_in_contact", False)),
+            "E_c": float(w.E_c),
+            "E_min": float(getattr(w, "E_min", w.E_c)),
+            "eps": float(getattr(w, "eps", 0.0)),
+            "f_c": float(getattr(s, "_last_f_c", 0.0)),
+            "trace_rows": len(s.trace),
+            "wall_time_s": float(s.wall_time),
+            "params": s.params(),
+            "model": s.cfg.model,
+            "recording": None
+            if self.recorder is None or not self.recorder.active
+            else str(self.recorder.path),
+        }
+
+
+class SessionPool:
+    """Headless sessions by id, with worker threads for long operations.
+
+    Args:
+        max_sessions: most sessions kept at once.
+        workers: threads running long operations (create, run) in parallel.
+        trace_rows: trace rows kept per session (a rolling window; 1 kHz x 200 s by default).
+    """
+
+    def __init__(self, *, max_sessions: int = 16, workers: int = 2, trace_rows: int = 200_000):
+        self.max_sessions = max_sessions
+        self.trace_rows = trace_rows
+        self.executor = concurrent.futures.ThreadPoolExecutor(
+            max_workers=workers, thread_name_prefix="hule-headless"
+        )
+        self._sessions: OrderedDict[str, HeadlessSession] = OrderedDict()
+        self._reserved = 0
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._sessions)
+
+    def create(self, cfg: SessionConfig) -> HeadlessSession:
+        """Build a session (blocking: loads the model) and add it; evicts the LRU idle one.
+
+        Raises:
+            PoolFullError: ``max_sessions`` sessions, all busy or recording.
+            ParamError, UnknownController: from the Session.
+        """
+        from hule_viz.session import Session
+
+        self._reserve()
+        try:
+            session = Session(cfg)
+            session.trace.max_rows = self.trace_rows
+            hs = HeadlessSession(_new_id("s"), session)
+            hs.refresh()
+            with self._lock:
+                self._sessions[hs.id] = hs
+        finally:
+            with self._lock:
+                self._reserved -= 1
+        log.info("created headless session %s (%s, %s)", hs.id, cfg.scenario, cfg.controller)
+        return hs
+
+    def _reserve(self) -> None:
+        evicted: HeadlessSession | None = None
+        with self._lock:
+            if len(self._sessions) + self._reserved >= self.max_sessions:
+                for hs in self._sessions.values():  # least recently used first
+                    idle = not hs.lock.locked() and (hs.recorder is None or not hs.recorder.active)
+                    if idle:
+                        evicted = self._sessions.pop(hs.id)
+                        break
+                else:
+                    raise PoolFullError(
+                        f"{self.max_sessions} sessions exist and all are busy or recording; "
+                        "DELETE one first"
+                    )
+            self._reserved += 1
+        if evicted is not None:
+            log.info("evicted idle session %s to make room", evicted.id)
+
+    def get(self, sid: str) -> HeadlessSession:
+        """The session ``sid`` (marked as recently used). Raises KeyError."""
+        with self._lock:
+            hs = self._sessions[sid]
+            self._sessions.move_to_end(sid)
+            hs.last_used = time.monotonic()
+            return hs
+
+    def list(self) -> list[HeadlessSession]:
+        with self._lock:
+            return list(self._sessions.values())
+
+    def remove(self, sid: str) -> HeadlessSession:
+        """Forget ``sid`` (the caller holds its lock, or it is idle). Raises KeyError."""
+        with self._lock:
+            return self._sessions.pop(sid)
+
+    def locked(
+        self,
+        hs: HeadlessSession,
+        fn: Callable[[HeadlessSession], T],
+        *,
+        what: str,
+        timeout: float = 30.0,
+    ) -> T:
+        """Run ``fn(hs)`` holding the session's lock; refresh its status afterwards.
+
+        Raises:
+            SessionBusyError: the lock was not free within ``timeout`` [s].
+        """
+        if not hs.lock.acquire(timeout=timeout):
+            raise SessionBusyError(
+                f"session {hs.id} is busy ({hs.busy or 'working'}) for more than {timeout:g} s"
+            )
+        try:
+            hs.busy = what
+            return fn(hs)
+        finally:
+            try:
+                hs.refresh()
+            finally:
+                hs.busy = ""
+                hs.lock.release()
+
+    def shutdown(self) -> None:
+        """Finish open recordings and stop the workers."""
+        for hs in self.list():
+            rec = hs.recorder
+            if rec is not None and rec.active:
+                try:
+                    rec.stop()
+                except Exception:
+                    log.exception("could not finish the recording of session %s", hs.id)
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+# ---------------------------------------------------------------------------- jobs
+@dataclass(eq=False)
+class Job:
+    """One background job; fields are written by its worker and read by anyone."""
+
+    id: str
+    kind: str
+    params: dict[str, Any]
+    status: str = "queued"
+    """queued, running, done or failed."""
+    progress: float = 0.0
+    """Fraction done [0, 1]."""
+    result: dict[str, Any] | None = None
+    error: str | None = None
+    created: float = field(default_factory=time.time)
+    started: float | None = None
+    finished: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        end = self.finished if self.finished is not None else time.time()
+        return {
+            "job": self.id,
+            "kind": self.kind,
+            "status": self.status,
+            "progress": self.progress,
+            "params": self.params,
+            "created_utc": _utc(self.created),
+            "started_utc": _utc(self.started),
+            "finished_utc": _utc(self.finished),
+            "wall_time_s": None if self.started is None else end - self.started,
+            "result": self.result,
+            "error": self.error,
+        }
+
+
+class JobManager:
+    """Runs jobs in ``workers`` threads; at most ``max_pending`` queued or running.
+
+    Args:
+        workers: jobs that run at once (each may start its own processes).
+        keep: finished jobs remembered (oldest forgotten first).
+        max_pending: queued + running jobs accepted.
+    """
+
+    def __init__(self, *, workers: int = 1, keep: int = 32, max_pending: int = 8) -> None:
+        self.keep = keep
+        self.max_pending = max_pending
+        self._executor = concurrent.futures.ThreadPoolExecutor(
+            max_workers=workers, thread_name_prefix="hule-job"
+        )
+        self._jobs: OrderedDict[str, Job] = OrderedDict()
+        self._lock = threading.Lock()
+        self._seq = itertools.count(1)
+
+    def submit(
+        self,
+        kind: str,
+        params: dict[str, Any],
+        fn: Callable[[Callable[[float], None]], dict[str, Any]],
+    ) -> Job:
+        """Queue ``fn(progress)``; ``progress(fraction)`` may be called from any thread.
+
+        Raises:
+            PoolFullError: ``max_pending`` jobs already queued or running.
+        """
+        with self._lock:
+            pending = sum(j.status in ("queued", "running") for j in self._jobs.values())
+            if pending >= self.max_pending:
+                raise PoolFullError(f"{pending} jobs are queued or running; try again later")
+            job = Job(f"{kind}-{next(self._seq)}-{secrets.token_hex(3)}", kind, params)
+            self._jobs[job.id] = job
+            self._forget_old()
+        self._executor.submit(self._run, job, fn)
+        return job
+
+    def _forget_old(self) -> None:
+        done = [j.id for j in self._jobs.values() if j.status in ("done", "failed")]
+        for jid in done[: max(0, len(done) - self.keep)]:
+            del self._jobs[jid]
+
+    def _run(self, job: Job, fn: Callable[[Callable[[float], None]], dict[str, Any]]) -> None:
+        def progress(fraction: float) -> None:
+            try:
+                f = float(fraction)
+            except (TypeError, ValueError):
+                return
+            if f == f:  # not NaN
+                job.progress = max(job.progress, min(1.0, max(0.0, f)))
+
+        job.status, job.started = "running", time.time()
+        try:
+            result = fn(progress)
+        except Exception as exc:
+            log.warning("job %s failed: %s", job.id, exc)
+            job.error = f"{type(exc).__name__}: {exc}"
+            job.status = "failed"
+        else:
+            job.result = result
+            job.progress = 1.0
+            job.status = "done"
+        finally:
+            job.finished = time.time()
+
+    def get(self, jid: str) -> Job:
+        """The job ``jid``. Raises KeyError."""
+        with self._lock:
+            return self._jobs[jid]
+
+    def list(self) -> list[Job]:
+        with self._lock:
+            return list(self._jobs.values())
+
+    def shutdown(self) -> None:
+        self._executor.shutdown(wait=False, cancel_futures=True)
