@@ -45,7 +45,7 @@ class ImpedanceController:
         imp: ImpedanceConfig,
         q_posture: np.ndarray,
         *,
-        M_d: tuple[float, ...] = (2.0, 2.0, 2.0, 0.1, 0.1, 0.1),
+        M_d: tuple[float, ...] = (0.5, 0.5, 0.5, 0.1, 0.1, 0.1),
         omega_joint: float = 20.0,
         k_np: float = 25.0,
         k_nd: float = 10.0,
@@ -57,7 +57,8 @@ class ImpedanceController:
         self.B_d = np.asarray(imp.B_d, dtype=float).copy()
         self.q_posture = np.asarray(q_posture, dtype=float).copy()
         self.M_d = np.asarray(M_d, dtype=float)
-        """Desired apparent inertia [kg x3, kg m^2 x3]."""
+        """Desired apparent inertia [kg x3, kg m^2 x3]; the defaults are the tuned ones
+        (``assets/gains/impedance.json``, :mod:`hule_viz.analysis.tuning`)."""
         self.omega_joint = omega_joint
         """Regulator bandwidth [rad/s]."""
         self.k_np = k_np

@@ -17,12 +17,21 @@ mostly noise). The force is then held by the zero-order hold for one period.
 Energy (eq. 27): E_c(t) = int f_c v dt, the energy the environment has absorbed; passive while
 E_c >= 0. Because f_c is constant over each period, int f_c v dt over the period equals
 f_c,k (delta(t_k+1) - delta(t_k)) exactly, with delta the TRUE penetration (MuJoCo's state).
-``E_hat`` is the device's own estimate, f_c,k v_k T with sampled v.
+``E_hat`` is the device's own estimate from its samples: the force it held over the last
+interval times the sampled penetration change over that interval, f_c,k-1 v_k T.
 
 TDPA (Hannaford & Ryu, IEEE T-RA 2002; THEORY section 7) as a fourth element: a passivity
-observer on this port and a variable damper alpha that removes observed generated energy:
-E(k) = T sum_{j<=k} f_s(j) v(j) + T sum_{j<k} alpha(j) v(j)^2; alpha(k) = -E(k) / (T v(k)^2)
-if E(k) < 0, saturated at ``tdpa_alpha_max`` and off for |v| below ``tdpa_v_min``.
+observer on this port and a variable damper alpha that removes observed generated energy.
+On a sampled device the force computed at step j is held over the NEXT interval, so the
+observer pairs each held force with the displacement that followed it,
+E_obs(k) = T sum_{j<=k} f_out(j-1) v(j) (the energy really exchanged, output clipping
+included), and predicts the coming interval with the spring force: E(k) = E_obs(k) +
+T f_s(k) v(k). The passivity controller then adds alpha(k) = -E(k) / (T v(k)^2) when E(k) < 0,
+saturated at ``tdpa_alpha_max`` and off for |v| below ``tdpa_v_min`` (Hannaford & Ryu's
+E(n) = T sum f v + T sum alpha v^2, written with the held forces). Pairing f(k) with the
+backward-difference v(k) instead, as a continuous-time reading suggests, makes a pure sampled
+spring look passive (E = k/2 delta^2 + k/2 sum d(delta)^2 >= 0) and the damper never acts. On
+leaving the wall the observer keeps its deficit but not its surplus, E_obs <- min(E_obs, 0).
 """
 
 from __future__ import annotations
@@ -85,9 +94,8 @@ class VirtualWall:
         self.E_spring_peak = 0.0
         self.delta_max = 0.0
         self.f_max = 0.0
-        self._po = 0.0  # TDPA observer energy [J]
+        self._po = 0.0  # TDPA observer: energy exchanged so far [J]
         self._alpha = 0.0
-        self._po_prev_term = 0.0
 
     def penetration(self, x: np.ndarray) -> float:
         """delta = z_e - n.x [m]."""
@@ -124,11 +132,11 @@ class VirtualWall:
             elif el == "tdpa":
                 f_damp = self._tdpa(f_s, v)
         elif cfg.element == "tdpa":
-            self._po = 0.0  # a new contact starts a new observation
-            self._po_prev_term = 0.0
+            self._po = min(self._po, 0.0)  # keep unpaid deficits, forget surplus
+            self._alpha = 0.0
         f_c = max(0.0, f_s + f_damp) if in_contact else 0.0
+        self.E_hat += self._f_held * v * T  # the force held over the interval just measured
         self._f_held = f_c
-        self.E_hat += f_c * v * T
         self.f_max = max(self.f_max, f_c)
         if delta > self.delta_max:
             self.delta_max = delta
@@ -136,13 +144,12 @@ class VirtualWall:
 
     def _tdpa(self, f_s: float, v: float) -> float:
         T = self.T
-        # E(k) = T sum f v (j <= k) + T sum alpha v^2 (j < k)
-        self._po += T * f_s * v + self._po_prev_term
+        self._po += self._f_held * v * T  # the last interval's exchanged energy
+        E = self._po + T * f_s * v  # ... plus the coming interval's, predicted
         alpha = 0.0
-        if self._po < 0.0 and abs(v) > self.tdpa_v_min:
-            alpha = min(-self._po / (T * v * v), self.cfg.tdpa_alpha_max)
+        if E < 0.0 and abs(v) > self.tdpa_v_min:
+            alpha = min(-E / (T * v * v), self.cfg.tdpa_alpha_max)
         self._alpha = alpha
-        self._po_prev_term = T * alpha * v * v
         return alpha * v
 
     def integrate_energy(self, x_true_next: np.ndarray) -> float:
