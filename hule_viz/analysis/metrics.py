@@ -4,8 +4,8 @@ Passivity (eq. 27, THEORY section 6): min_t E_c(t) >= -eps, with
 eps = max(eps_min, eps_fraction x the peak spring energy stored in the wall), both stated in the
 output. Stability: the contact settles instead of chattering or growing. Over the last
 ``window`` seconds of the trial, the wall must not be left and re-entered (no chatter), and the
-true penetration's peak-to-peak must be below ``max(0.2 mm, 20 % of its mean)``, and must not
-have grown from the window before. On the square path, whose lower edge touches the wall once
+true penetration's peak-to-peak must be below ``max(0.2 N / k_e, 5 % of its mean, 2 um)``
+(a spring-force ripple of 0.2 N), and must not have grown from the window before. On the square path, whose lower edge touches the wall once
 per lap, more than one wall entry is a bounce and also unstable. A diverged run is neither
 passive nor stable.
 
@@ -32,9 +32,13 @@ def _rms(x: np.ndarray) -> float:
 
 
 def stability_verdict(
-    t: np.ndarray, delta: np.ndarray, in_contact: np.ndarray, window: float = 1.0
+    t: np.ndarray, delta: np.ndarray, in_contact: np.ndarray, k_e: float, window: float = 1.0
 ) -> tuple[bool, str]:
-    """(stable, reason) from the true penetration ``delta`` [m] over time ``t`` [s]."""
+    """(stable, reason) from the true penetration ``delta`` [m] over time ``t`` [s].
+
+    The ripple tolerance is max(0.2 N / k_e, 5 % of the mean penetration, 2 um): a spring
+    force oscillation above about 0.2 N peak-to-peak, or 5 % of the press, is chatter.
+    """
     if t.size < 3:
         return True, "too short to judge"
     t_end = t[-1]
@@ -47,7 +51,7 @@ def stability_verdict(
     if not in_contact[last].any():
         return True, "settled out of contact"
     ptp = float(np.ptp(d_last))
-    tol = max(2e-4, 0.2 * abs(float(np.mean(d_last))))
+    tol = max(0.2 / max(k_e, 1e-9), 0.05 * abs(float(np.mean(d_last))), 2e-6)
     if ptp > tol:
         return False, f"penetration oscillates {ptp * 1e3:.2f} mm p-p (> {tol * 1e3:.2f} mm)"
     if prev.any() and ptp > 1.5 * float(np.ptp(delta[prev])) + 1e-5:
@@ -63,11 +67,13 @@ def summarize(session: Session) -> dict[str, Any]:
     task = tr["phase"] > 0.5
     e = tr["x_d"][task] - tr["x"][task]
     e_o = np.linalg.norm(tr["e_o"][task], axis=1) if task.any() else np.zeros(0)
-    tau_norm = np.linalg.norm(tr["tau"][task], axis=1) if task.any() else np.zeros(0)
+    tau = tr["tau"].reshape(len(tr), -1)
+    tau_norm = np.linalg.norm(tau[task], axis=1) if task.any() else np.zeros(0)
     delta_true = tr["delta_true"]
     inside = delta_true > 0.0
     entries = int(np.count_nonzero(np.diff(inside.astype(np.int8)) == 1)) + int(inside[:1].any())
-    stable, why = stability_verdict(t, delta_true, inside) if len(tr) else (True, "")
+    k_e = session.cfg.env.k_e
+    stable, why = stability_verdict(t, delta_true, inside, k_e) if len(tr) else (True, "")
     if session.cfg.scenario == "square" and entries > 1:
         # the path touches the wall once per lap: more entries are bounces off the wall
         stable, why = False, f"bounced: {entries} wall entries in one lap"

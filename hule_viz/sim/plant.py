@@ -99,7 +99,7 @@ class Plant:
             # slide joints along world axes: hand site = origin + qpos
             self._hand_origin = self.d.site_xpos[self.robot.hand_site_id] - self.d.qpos[hq]
         q = self._quantize(self.d.qpos[self._qadr])
-        self._hist = [q.copy() for _ in range(self.cfg.delay + 1)]
+        self._hist = [q.copy() for _ in range(self.cfg.delay)]  # d samples in flight
         self._q_prev = q.copy()
         self._qd_f = np.zeros(self.n)
         self.tau_applied = np.zeros(self.n)
@@ -165,6 +165,9 @@ class Plant:
         self.tau_applied = tau
         self.d.ctrl[self._act] = tau
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
+        # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them
+        # so the energy bookkeeping and the handle sensor see the present, not h ago
+        mujoco.mj_kinematics(self.m, self.d)
         self._check()
 
     def _check(self) -> None:

@@ -1,0 +1,159 @@
+"""Z-width of the HULE on the paper's full grid (Fig. 4a), timed; optionally the figures.
+
+    python benchmarks/zwidth.py [--workers 2] [--write] [--eps] [--contact] [--conform]
+
+Runs b_e = 0..60 Ns/m step 5 and m_d = 0..1.68 kg step 0.14 (26 values, the value 0 shared by
+both elements) in one pool of worker processes, from a cold start (no cache), with the interval
+check at 3 values per element, and prints the k_max tables, the number of trials, the mean trial
+time and the wall time (the machine's load average is printed beside it).
+
+--write     store the results in the cache (``hule-viz zwidth`` and the web page then read them)
+            and write assets/zwidth/ (JSON, CSV, PNG per element) and docs/figures/zwidth.png.
+--eps       k_max vs the passivity tolerance eps at a few values (docs/figures/zwidth_eps.png
+            with --write).
+--contact   the Fig. 4b-c runs (k_e = 2500 N/m, t_f = 5 s: no element, b_e = 5 Ns/m,
+            m_d = 0.14 kg) and the same at k_e = 20000 N/m (docs/figures/contact_*.png).
+--conform   a few values on the plant with delay d exactly and post-step E_c positions
+            (:func:`hule_viz.analysis.paddle.conform_plant`), for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from hule_viz.analysis import zwidth
+from hule_viz.analysis.zwidth import PAPER_VALUES, ZwidthSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _bar(frac: float, t0: float = time.perf_counter()) -> None:
+    n = int(40 * frac)
+    el = time.perf_counter() - t0
+    sys.stderr.write(f"\r[{'#' * n}{'.' * (40 - n)}] {100 * frac:5.1f} % {el:6.1f} s")
+    if frac >= 1.0:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def grid(
+    settings: ZwidthSettings,
+    workers: int,
+    jobs: dict[str, list[float]] | None = None,
+    interval_points: int = 3,
+) -> tuple[dict[str, dict[str, Any]], float]:
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    jobs = jobs or {"damping": PAPER_VALUES["damping"], "mass": PAPER_VALUES["mass"]}
+    out = zwidth.run_sweeps(
+        settings, jobs, workers=workers, progress=_bar, interval_points=interval_points
+    )
+    wall = time.perf_counter() - t0
+    for r in out.values():
+        print(zwidth._format(r))
+    r0 = next(iter(out.values()))
+    n = r0["physical_trials"]
+    nv = len({v for vals in jobs.values() for v in vals})
+    cpu = r0["trial_cpu_s"]
+    print(
+        f"\n{nv} distinct values: {wall:.1f} s wall with {workers} workers, {n} trials"
+        f" ({n / nv:.1f} per value); mean trial {r0['trial_time_s']:.2f} s wall, {cpu:.2f} s CPU"
+        f" (so about {n * cpu / workers:.0f} s of trials per worker on idle cores);"
+        f" load average {load0:.1f} before, {os.getloadavg()[0]:.1f} after"
+    )
+    return out, wall
+
+
+def write(out: dict[str, dict[str, Any]]) -> None:
+    from hule_viz.analysis.plots import plot_zwidth
+
+    for el, r in out.items():
+        key = zwidth.params_key(ZwidthSettings(), el, PAPER_VALUES[el])
+        r = dict(r, cache="miss", workers=None)
+        print("cached:", zwidth._cache_store(key, r).relative_to(ROOT))
+        print("wrote:", zwidth.write_outputs(r, ROOT / "assets" / "zwidth"))
+    print("wrote:", plot_zwidth(out, ROOT / "docs" / "figures" / "zwidth.png").relative_to(ROOT))
+
+
+def eps_study(workers: int, do_write: bool) -> None:
+    from hule_viz.analysis.plots import plot_eps_sensitivity
+
+    tolerances = [(0.0, 0.0), (0.0, 1e-5), (0.005, 1e-5), (0.02, 1e-5), (0.05, 1e-5), (0.1, 1e-5)]
+    jobs = {"damping": [0.0, 30.0, 60.0], "mass": [0.14, 0.28]}
+    t0 = time.perf_counter()
+    rows = zwidth.eps_sensitivity(jobs, tolerances, workers=workers)
+    print("\nk_max [N/m] vs the passivity tolerance eps = max(eps_min, fraction x E_peak)")
+    heads = " ".join(f"{f:g}/{m:g}".rjust(11) for f, m in tolerances)
+    print(f"{'value':>16} {heads}   (fraction/eps_min [J])")
+    for el, vals in jobs.items():
+        for v in vals:
+            ks = [r["k_max"] for r in rows if r["element"] == el and r["value"] == v]
+            unit = zwidth.ELEMENT_PARAM[el]
+            print(f"{unit[0] + ' = ' + format(v, 'g'):>16} " + " ".join(f"{k:>11.5g}" for k in ks))
+    print(f"({time.perf_counter() - t0:.1f} s)")
+    if do_write:
+        out = ROOT / "assets" / "zwidth" / "eps_sensitivity.json"
+        out.write_text(json.dumps(rows, indent=1))
+        print("wrote:", plot_eps_sensitivity(rows, ROOT / "docs" / "figures" / "zwidth_eps.png"))
+
+
+def contact(do_write: bool) -> None:
+    from hule_viz.analysis.plots import plot_contact_compare
+    from hule_viz.config import SessionConfig
+    from hule_viz.session import Session
+
+    for k_e in (2500.0, 20000.0):
+        runs = []
+        for label, el, kw in (("no element", "none", {}), ("b_e = 5 Ns/m", "damping", {"b_e": 5.0}),
+                              ("m_d = 0.14 kg", "mass", {"m_d": 0.14})):  # fmt: skip
+            cfg = SessionConfig(scenario="wall", t_f=5.0)
+            cfg.controller = zwidth.default_controller()  # type: ignore[assignment]
+            cfg.env.k_e, cfg.env.element = k_e, el  # type: ignore[assignment]
+            for k, v in kw.items():
+                setattr(cfg.env, k, v)
+            s = Session(cfg)
+            r = s.run()
+            print(f"k_e = {k_e:g} N/m, {label:>14}: passive {r['passive']}, stable {r['stable']},"
+                  f" E_c_min {r['E_c_min']:.3g} J (eps {r['eps']:.3g} J), f_max {r['f_max']:.3g} N,"
+                  f" {r['stability']}")  # fmt: skip
+            runs.append((label, s))
+        if do_write:
+            path = ROOT / "docs" / "figures" / f"contact_{k_e:g}.png"
+            print("wrote:", plot_contact_compare(runs, path).relative_to(ROOT))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--write", action="store_true")
+    ap.add_argument("--eps", action="store_true")
+    ap.add_argument("--contact", action="store_true")
+    ap.add_argument("--conform", action="store_true")
+    ap.add_argument("--no-grid", action="store_true", help="skip the timed grid")
+    ap.add_argument("--checks", type=int, default=3, help="interval checks per element")
+    args = ap.parse_args()
+    if not args.no_grid:
+        out, _ = grid(ZwidthSettings(), args.workers, interval_points=args.checks)
+        if args.write:
+            write(out)
+    if args.conform:
+        print("\nthe same grid on the conforming plant (delay d exactly, post-step E_c):")
+        sub = {"damping": [0.0, 5.0, 20.0, 60.0], "mass": [0.14, 0.28, 0.56]}
+        out_c, _ = grid(ZwidthSettings(conform_plant=True), args.workers, sub, 0)
+        if args.write:
+            path = ROOT / "assets" / "zwidth" / "zwidth_hule7_conform.json"
+            path.write_text(json.dumps(zwidth._jsonable(out_c), indent=1))
+    if args.eps:
+        eps_study(args.workers, args.write)
+    if args.contact:
+        contact(args.write)
+
+
+if __name__ == "__main__":
+    main()
