@@ -35,6 +35,10 @@ class ParamError(ValueError):
         self.name = name
         self.message = message
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        # picklable across the live loop's process boundary
+        return (ParamError, (self.name, self.message))
+
 
 @dataclass(frozen=True)
 class ParamSpec:

@@ -1,0 +1,325 @@
+"""Real-time figures of the live page, with a headless Chromium connected.
+
+    python benchmarks/realtime.py                 # 60 s of measurement
+    python benchmarks/realtime.py --seconds 15    # shorter
+    python benchmarks/realtime.py --screenshot docs/screenshot.png --seconds 10
+
+Prints (and with --json, one JSON object):
+
+- control-tick lateness [ms]: median, p99, max over the measurement window. Lateness of tick k
+  is when its computation started minus its wall-clock due time (see hule_viz.server.runtime);
+- the same for a bare 1 kHz sleep loop in a separate process (no simulation, no page) run
+  beforehand: the floor this machine's scheduler sets;
+- real-time factor and control-step compute time;
+- scene update rate and trace update rate [Hz] as received by the browser (websocket frames
+  carrying body poses / uPlot data, decoded);
+- slider-to-session latency [ms]: a k_e slider key press in the page until the session's k_e
+  changed.
+
+Targets (issue 5): lateness median < 0.2 ms and p99 < 1 ms, scene >= 30 Hz, traces >= 10 Hz,
+slider-to-session <= 100 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+CHROMIUM = os.environ.get("CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+"""The system Chromium (Playwright drives it; set CHROMIUM to use another binary)."""
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _bare_loop(seconds: float, out: Any) -> None:
+    """A 1 kHz sleep-until-due loop doing nothing: the machine's own wake-up lateness.
+
+    It asks for the same scheduling as the runtime loop (SCHED_FIFO when permitted).
+    """
+    from hule_viz.server.runtime import _raise_priority
+
+    prio = _raise_priority(10)
+    T = 1e-3
+    n = int(seconds / T)
+    late = np.empty(n)
+    t0 = time.perf_counter()
+    for k in range(n):
+        due = t0 + k * T
+        wait = due - time.perf_counter()
+        if wait > 0:
+            time.sleep(wait)
+        late[k] = time.perf_counter() - due
+    out.put((late, prio))
+
+
+def bare_baseline(seconds: float) -> tuple[np.ndarray, str]:
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_bare_loop, args=(seconds, q))
+    p.start()
+    late, prio = q.get(timeout=seconds + 30)
+    p.join()
+    return np.asarray(late), prio
+
+
+def stats_ms(late_s: np.ndarray) -> dict[str, float]:
+    ms = np.asarray(late_s) * 1e3
+    if ms.size == 0:
+        return {"median": float("nan"), "p99": float("nan"), "max": float("nan"), "n": 0}
+    return {
+        "median": float(np.median(ms)),
+        "p99": float(np.percentile(ms, 99)),
+        "max": float(ms.max()),
+        "over_1ms_pct": float(100.0 * np.mean(ms > 1.0)),
+        "n": int(ms.size),
+    }
+
+
+class FrameCounter:
+    """Decodes Viser websocket frames and timestamps pose and uPlot updates."""
+
+    def __init__(self, pose_prefix: str = "/hule/") -> None:
+        import zstandard
+
+        self._dec = zstandard.ZstdDecompressor()
+        self.pose_prefix = pose_prefix
+        self.pose_t: list[float] = []
+        self.plot_t: list[float] = []
+        self.plot_uuids: set[str] = set()
+        self.errors = 0
+
+    def on_frame(self, payload: bytes | str) -> None:
+        import msgspec
+
+        t = time.perf_counter()
+        if isinstance(payload, str):
+            return
+        try:
+            dlen = int.from_bytes(payload[0:8], "little")
+            clen = int.from_bytes(payload[8:16], "little")
+            inner = self._dec.decompress(payload[16 : 16 + clen], max_output_size=dlen)
+            frame = msgspec.msgpack.decode(inner)
+            msgs = frame["messages"]
+            t = float(frame.get("timestampSec", t))  # the server's send time, same clock
+        except Exception:
+            self.errors += 1
+            return
+        pose = plot = False
+        for m in msgs:
+            typ = m.get("type", "")
+            if typ in ("SetPositionMessage", "SetOrientationMessage"):
+                pose = pose or str(m.get("name", "")).startswith(self.pose_prefix)
+            elif typ == "GuiUplotMessage":
+                self.plot_uuids.add(m.get("uuid", ""))
+            elif typ == "GuiUpdateMessage" and m.get("uuid") in self.plot_uuids:
+                plot = plot or "data" in m.get("updates", {})
+        if pose:
+            self.pose_t.append(t)
+        if plot:
+            self.plot_t.append(t)
+
+    @staticmethod
+    def rate(ts: list[float], t0: float, t1: float) -> float:
+        n = sum(1 for t in ts if t0 <= t <= t1)
+        return n / max(t1 - t0, 1e-9)
+
+
+def slider_latency(page: Any, runtime: Any, presses: int = 10) -> list[float]:
+    """k_e slider key presses in the page: from the browser's keydown until the runtime
+    reports the new k_e applied to the session [ms] (same wall clock on both sides)."""
+    applied: list[tuple[float, dict[str, Any]]] = []
+    runtime.add_listener(lambda ev: applied.append((time.time(), ev)))
+    page.evaluate(
+        "window.__hule_kd = [];"
+        "document.addEventListener('keydown', () => window.__hule_kd.push(Date.now()), true);"
+    )
+    label = page.locator("label", has_text="k_e [N/m]").first
+    slider_id = label.get_attribute("for")
+    thumb = page.locator(f'[id="{slider_id}"] [role="slider"]')
+    out = []
+    for i in range(presses):
+        thumb.focus()
+        n = len(applied)
+        page.keyboard.press("ArrowRight" if i % 2 == 0 else "ArrowLeft")
+        t_end = time.time() + 3.0
+        hit = None
+        while hit is None and time.time() < t_end:
+            for t, ev in applied[n:]:
+                if ev["kind"] == "set_params" and "k_e" in ev["payload"]:
+                    hit = t
+                    break
+            if hit is None:
+                page.wait_for_timeout(2)
+        t_key = page.evaluate("window.__hule_kd[window.__hule_kd.length - 1]") / 1e3
+        out.append(((hit if hit is not None else t_end) - t_key) * 1e3)
+        page.wait_for_timeout(250)
+    return out
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from playwright.sync_api import sync_playwright
+
+    from hule_viz.server.app import ServeApp
+
+    result: dict[str, Any] = {"seconds": args.seconds}
+    if not args.no_baseline:
+        late, prio = bare_baseline(min(args.seconds, 20.0))
+        result["bare_loop_lateness_ms"] = {**stats_ms(late), "priority": prio}
+
+    runtime_kw: dict[str, Any] = {}
+    if args.thread:
+        runtime_kw["process"] = False
+    if args.no_rt:
+        runtime_kw["rt_priority"] = 0
+    app = ServeApp(
+        "127.0.0.1", free_port(), free_port() if args.api else None, runtime_kw=runtime_kw
+    )
+    app.start()
+    rt = app.runtime
+    frames = FrameCounter()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1600, "height": 900})
+            page.on("websocket", lambda ws: ws.on("framereceived", frames.on_frame))
+            page.goto(app.url)
+            page.wait_for_selector("canvas", timeout=30_000)
+            page.wait_for_selector("text=k_e [N/m]", timeout=30_000)
+            time.sleep(2.0)  # page settled, plots created
+            if args.preset:
+                rt.submit("set_params", scenario="square", t_f=2.0).result(5)
+            n0, d0 = rt.ticks, rt.status["dropped_s"]
+            t0 = time.perf_counter()
+            page.wait_for_timeout(args.seconds * 1e3)  # keeps receiving websocket frames
+            t1 = time.perf_counter()
+            n1 = rt.ticks
+            late = rt.lateness(n1 - n0)
+            st = rt.state()
+            result["lateness_ms"] = stats_ms(late)
+            result["step_ms_median"] = st["step_ms"]
+            result["realtime_factor"] = (n1 - n0) * rt.T / (t1 - t0)  # over the whole window
+            result["dropped_s"] = st["dropped_s"] - d0
+            result["runtime"] = {"process": st["process"], "priority": st["priority"]}
+            result["scene_hz_browser"] = FrameCounter.rate(frames.pose_t, t0, t1)
+            result["trace_hz_browser"] = FrameCounter.rate(frames.plot_t, t0, t1)
+            result["viewer_rates_server"] = app.viewer.rates()
+            lat = slider_latency(page, rt)
+            result["slider_to_session_ms"] = {
+                "median": float(np.median(lat)),
+                "max": float(np.max(lat)),
+                "n": len(lat),
+            }
+            if args.screenshot:
+                out = Path(args.screenshot)
+                out.parent.mkdir(parents=True, exist_ok=True)
+                rt.submit("set_params", k_e=1000.0, scenario="wall").result(5)
+                rt.submit("reset").result(5)
+                rt.submit("play").result(5)
+                # in the wall, traces filled; then pause so the page catches up and holds still
+                while rt.status["t"] < 5.6:
+                    page.wait_for_timeout(50)
+                rt.submit("pause").result(5)
+                page.wait_for_timeout(4000)
+                close = page.locator(".mantine-Notification-closeButton")
+                for i in range(close.count()):  # e.g. the software-rendering notice
+                    close.nth(i).click()
+                page.wait_for_timeout(300)
+                page.screenshot(path=str(out))
+                result["screenshot"] = str(out)
+            browser.close()
+    finally:
+        app.stop()
+    lm = result["lateness_ms"]
+    result["targets_met"] = {
+        "lateness_median_lt_0.2ms": lm["median"] < 0.2,
+        "lateness_p99_lt_1ms": lm["p99"] < 1.0,
+        "scene_ge_30hz": result["scene_hz_browser"] >= 30.0,
+        "traces_ge_10hz": result["trace_hz_browser"] >= 10.0,
+        "slider_le_100ms": result["slider_to_session_ms"]["max"] <= 100.0,
+    }
+    return result
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=60.0, help="measurement window [s]")
+    ap.add_argument("--screenshot", help="save a screenshot of the page here (PNG)")
+    ap.add_argument("--api", action="store_true", help="also serve the HTTP API, if built")
+    ap.add_argument("--preset", action="store_true", help="measure on the fast square path")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the bare-loop baseline")
+    ap.add_argument(
+        "--thread",
+        action="store_true",
+        help="run the loop in a thread of the server process (for comparison)",
+    )
+    ap.add_argument(
+        "--no-rt", action="store_true", help="do not ask for real-time scheduling (for comparison)"
+    )
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    res = run(args)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    b = res.get("bare_loop_lateness_ms")
+    lm = res["lateness_ms"]
+    if b:
+        print(
+            f"bare 1 kHz sleep loop, {b['priority']} (machine floor): median {b['median']:.3f} ms, "
+            f"p99 {b['p99']:.3f} ms, max {b['max']:.1f} ms, >1 ms {b['over_1ms_pct']:.2f} %"
+        )
+    print(
+        f"control-tick lateness over {res['seconds']:g} s ({lm['n']} ticks): median "
+        f"{lm['median']:.3f} ms, p99 {lm['p99']:.3f} ms, max {lm['max']:.1f} ms, "
+        f">1 ms {lm['over_1ms_pct']:.2f} %"
+    )
+    print(
+        f"step compute median {res['step_ms_median']:.3f} ms, real-time factor "
+        f"{res['realtime_factor']:.3f} (simulated / wall time over the window), dropped "
+        f"{res['dropped_s']:.3f} s; loop in "
+        f"{'a child process' if res['runtime']['process'] else 'a thread'}, "
+        f"{res['runtime']['priority']}"
+    )
+    print(
+        f"browser received: scene {res['scene_hz_browser']:.1f} Hz, traces "
+        f"{res['trace_hz_browser']:.1f} Hz (server sent {res['viewer_rates_server']})"
+    )
+    s = res["slider_to_session_ms"]
+    print(
+        f"slider -> session: median {s['median']:.1f} ms, max {s['max']:.1f} ms ({s['n']} presses)"
+    )
+    if "screenshot" in res:
+        print(f"screenshot: {res['screenshot']}")
+    print("targets met:", json.dumps(res["targets_met"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

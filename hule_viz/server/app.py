@@ -1,0 +1,254 @@
+"""``hule-viz serve`` / ``python app.py``: the live page (Viser) and the HTTP API in one process.
+
+:class:`ServeApp` wires the pieces: one live :class:`~hule_viz.session.Session` (the defaults of
+DESIGN.md: start pose, wall in front of the hand, the paper's gains, VDC, m_d = 0.14 kg), its
+:class:`~hule_viz.server.runtime.LiveRuntime`, a Viser server with the
+:class:`~hule_viz.server.viewer.LiveViewer` page, and, when ``hule_viz.server.api`` is built,
+its FastAPI app under uvicorn in a thread on the API port. :meth:`ServeApp.stop` stops all of
+them and frees both ports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["ApiThread", "ServeApp", "cli_serve", "default_controller"]
+
+log = logging.getLogger(__name__)
+
+
+def default_controller() -> str:
+    """ "vdc" (the paper's) when built, else "impedance"."""
+    from hule_viz.control import available_controllers
+
+    return "vdc" if "vdc" in available_controllers() else "impedance"
+
+
+class ApiThread:
+    """A FastAPI (ASGI) app served by uvicorn in a background thread; :meth:`stop` frees the port.
+
+    Args:
+        app: the ASGI application.
+        host: address to bind.
+        port: TCP port (0 = any free port; :attr:`port` tells which).
+    """
+
+    def __init__(self, app: Any, host: str, port: int) -> None:
+        import uvicorn
+
+        self._config = uvicorn.Config(
+            app, host=host, port=port, log_level="warning", access_log=False, lifespan="on"
+        )
+        self._server = uvicorn.Server(self._config)
+        self._thread: threading.Thread | None = None
+        self.host = host
+        self.port = port
+
+    def start(self, timeout: float = 10.0) -> None:
+        """Start serving; returns once the socket is bound (raises OSError if it cannot bind)."""
+        self._thread = threading.Thread(target=self._server.run, name="hule-api", daemon=True)
+        self._thread.start()
+        t_end = time.monotonic() + timeout
+        while not self._server.started:
+            if not self._thread.is_alive():
+                raise OSError(f"the API could not start on {self.host}:{self.port}")
+            if time.monotonic() > t_end:
+                raise OSError(f"the API did not start on {self.host}:{self.port} in {timeout:g} s")
+            time.sleep(0.02)
+        servers = getattr(self._server, "servers", [])
+        if servers and servers[0].sockets:
+            self.port = int(servers[0].sockets[0].getsockname()[1])
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Ask uvicorn to exit and wait for its thread (idempotent)."""
+        if self._thread is None:
+            return
+        self._server.should_exit = True
+        self._thread.join(timeout=timeout)
+        if self._thread.is_alive():
+            self._server.force_exit = True
+            self._thread.join(timeout=2.0)
+        self._thread = None
+
+
+def _api_factory() -> Callable[[Any], Any] | None:
+    """``hule_viz.server.api.create_app`` if that module is built, else None."""
+    try:
+        mod = importlib.import_module("hule_viz.server.api")
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("hule_viz.server.api",):
+            raise
+        return None
+    factory = getattr(mod, "create_app", None)
+    return factory if callable(factory) else None
+
+
+class ServeApp:
+    """The live page and the API around one real-time session.
+
+    Args:
+        host: address both servers bind (127.0.0.1 unless asked otherwise).
+        port: Viser page port (Viser takes the next free one if it is taken).
+        api_port: HTTP API port; 0 or None = no API.
+        session: the session to serve (default: the DESIGN.md defaults).
+        api_factory: ``create_app(runtime) -> ASGI app``; default: ``hule_viz.server.api``.
+        realtime: step against the wall clock (False: as fast as possible, for tests).
+        start_paused: start paused instead of playing.
+        viewer_kw: extra keyword arguments for :class:`LiveViewer`.
+        runtime_kw: extra keyword arguments for :class:`LiveRuntime` (``process``,
+            ``rt_priority``, ...).
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        api_port: int | None = 8000,
+        *,
+        session: Any = None,
+        api_factory: Callable[[Any], Any] | None = None,
+        realtime: bool = True,
+        start_paused: bool = False,
+        viewer_kw: dict[str, Any] | None = None,
+        runtime_kw: dict[str, Any] | None = None,
+    ) -> None:
+        self.host = host
+        self.port = port
+        self.api_port = api_port
+        self._session = session
+        self._api_factory = api_factory
+        self.realtime = realtime
+        self.start_paused = start_paused
+        self.viewer_kw = viewer_kw or {}
+        self.runtime_kw = runtime_kw or {}
+        self.runtime: Any = None
+        self.server: Any = None
+        self.viewer: Any = None
+        self.api: ApiThread | None = None
+        self._stopped = threading.Event()
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.server.get_port() if self.server else self.port}"
+
+    @property
+    def api_url(self) -> str | None:
+        """The API's address (None without an API)."""
+        if self.api is None:
+            return None
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.api.port}"
+
+    def start(self) -> ServeApp:
+        """Build the session, start the runtime, the page and the API."""
+        import viser
+
+        from hule_viz.config import SessionConfig
+        from hule_viz.server.runtime import LiveRuntime
+        from hule_viz.server.viewer import LiveViewer
+        from hule_viz.session import Session
+
+        session = self._session
+        if session is None:
+            cfg = SessionConfig()
+            cfg.controller = default_controller()  # type: ignore[assignment]
+            session = Session(cfg.validate(), live=True)
+        kw: dict[str, Any] = {"loop_scenario": True, **self.runtime_kw}
+        self.runtime = LiveRuntime(
+            session, realtime=self.realtime, start_paused=self.start_paused, **kw
+        )
+        try:
+            # the runtime first: in process mode it forks, best before any server thread exists
+            self.runtime.start()
+            # Viser prints a banner on stdout: keep stdout for our own (JSON) output
+            with contextlib.redirect_stdout(sys.stderr):
+                self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+            self.viewer = LiveViewer(self.runtime, self.server, **self.viewer_kw)
+            if self.api_port:
+                factory = self._api_factory or _api_factory()
+                if factory is None:
+                    log.info("no HTTP API in this build (hule_viz.server.api missing)")
+                else:
+                    self.api = ApiThread(factory(self.runtime), self.host, self.api_port)
+                    self.api.start()
+            self.viewer.start()
+        except BaseException:
+            self.stop()
+            raise
+        log.info("page at %s, API at %s", self.url, self.api_url)
+        return self
+
+    def stop(self) -> None:
+        """Stop the page, the API and the runtime; both ports are free afterwards (idempotent)."""
+        if self.viewer is not None:
+            self.viewer.stop()
+        if self.api is not None:
+            self.api.stop()
+        if self.server is not None:
+            with contextlib.redirect_stdout(sys.stderr):
+                self.server.stop()
+        if self.runtime is not None:
+            self.runtime.stop()
+        self._stopped.set()
+
+    def wait(self) -> None:
+        """Block until :meth:`stop` (or Ctrl-C)."""
+        while not self._stopped.wait(0.5):
+            pass
+
+    def __enter__(self) -> ServeApp:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def cli_serve(args: argparse.Namespace) -> int:
+    """``hule-viz serve``: run until Ctrl-C. ``--json`` prints {"url", "api_url"} once started."""
+    app = ServeApp(args.host, args.port, args.api_port or None)
+    app.start()
+    info = {
+        "url": app.url,
+        "api_url": app.api_url,
+        "controller": app.runtime.state()["params"]["controller"],
+    }
+    if getattr(args, "json", False):
+        sys.stdout.write(json.dumps(info) + "\n")
+    else:
+        sys.stdout.write(
+            f"hule-viz: live page at {app.url}"
+            + (f", API at {app.api_url}" if app.api_url else "")
+            + " (Ctrl-C stops)\n"
+        )
+    sys.stdout.flush()
+
+    def _on_signal(signum: int, frame: Any) -> None:
+        app._stopped.set()
+
+    old_term = signal.signal(signal.SIGTERM, _on_signal)
+    old_int = signal.getsignal(signal.SIGINT)
+    try:
+        app.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        # a second Ctrl-C must not cut the shutdown short (ports and the loop process)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            app.stop()
+        finally:
+            signal.signal(signal.SIGTERM, old_term)
+            signal.signal(signal.SIGINT, old_int)
+    return 0

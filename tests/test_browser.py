@@ -1,0 +1,170 @@
+"""The live page in headless Chromium: it loads, shows the controls, drives the shared session."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = os.environ.get("CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+"""The system Chromium (Playwright drives it; set CHROMIUM to use another binary)."""
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+playwright_sync = pytest.importorskip("playwright.sync_api")
+if shutil.which(CHROMIUM) is None:
+    pytest.skip(f"no Chromium at {CHROMIUM}", allow_module_level=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def app() -> Iterator[Any]:
+    from hule_viz.server.app import ServeApp
+
+    # the defaults of `python app.py` (VDC when built), no API, paused until Play is pressed
+    serve = ServeApp("127.0.0.1", _free_port(), None, start_paused=True)
+    serve.start()
+    yield serve
+    serve.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with playwright_sync.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(app: Any, browser: Any) -> Iterator[Any]:
+    pg = _open(browser, app.url)
+    yield pg
+    pg.close()
+
+
+def _open(browser: Any, url: str) -> Any:
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=30_000)
+    page.wait_for_selector("text=Apply preset", timeout=30_000)
+    return page
+
+
+def _slider(page: Any, label: str) -> Any:
+    """The thumb of the Viser slider labelled ``label``."""
+    lab = page.locator("label", has_text=label).first
+    lab.wait_for(timeout=30_000)
+    return page.locator(f'[id="{lab.get_attribute("for")}"] [role="slider"]')
+
+
+_FIND_SLIDERS = """
+(labels) => labels.map((text) => {
+  const lab = [...document.querySelectorAll("label")].find((l) => l.textContent.includes(text));
+  if (!lab) return false;
+  const root = document.getElementById(lab.getAttribute("for"));
+  const thumb = root && root.querySelector('[role="slider"]');
+  return !!thumb && thumb.getBoundingClientRect().width > 0;
+})
+"""
+
+
+def _wait(cond: Any, timeout: float = 20.0) -> bool:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_page_controls_drive_the_session(app: Any, page: Any, tmp_path: Path) -> None:
+    rt = app.runtime
+    assert page.locator("canvas").count() >= 1
+    labels = ["k_e [N/m]", "b_e [Ns/m]", "m_d [kg]", "K_d trans", "K_d rot", "B_d trans",
+              "B_d rot"]  # fmt: skip
+    found = page.evaluate(_FIND_SLIDERS, labels)
+    assert all(found), dict(zip(labels, found, strict=True))
+
+    # moving the k_e slider changes the session's k_e
+    k0 = rt.state()["params"]["k_e"]
+    thumb = _slider(page, "k_e [N/m]")
+    thumb.focus()
+    page.keyboard.press("ArrowRight")  # one slider step: 50 N/m
+    assert _wait(lambda: rt.state()["params"]["k_e"] == pytest.approx(k0 + 50.0))
+
+    # play advances simulated time
+    assert rt.state()["paused"] and rt.state()["t"] == 0.0
+    page.get_by_role("button", name="Play").click()
+    assert _wait(lambda: rt.state()["t"] > 0.3)
+    assert not rt.state()["paused"]
+    page.get_by_role("button", name="Pause").click()
+    assert _wait(lambda: rt.state()["paused"])
+
+    page.wait_for_timeout(500)
+    shot = tmp_path / "page.png"
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 20_000
+
+
+def test_two_browsers_share_one_session(app: Any, page: Any, browser: Any) -> None:
+    rt = app.runtime
+    a, b = page, _open(browser, app.url)
+    try:
+        b_thumb = _slider(b, "b_e [Ns/m]")
+        before = float(b_thumb.get_attribute("aria-valuenow"))
+        a_thumb = _slider(a, "b_e [Ns/m]")
+        a_thumb.focus()
+        for _ in range(6):
+            a.keyboard.press("ArrowRight")
+        target = before + 6 * 0.5
+        assert _wait(lambda: rt.state()["params"]["b_e"] == pytest.approx(target))
+        # the other page's slider follows
+        assert _wait(lambda: float(b_thumb.get_attribute("aria-valuenow")) == pytest.approx(target))
+        # a change made by another route (the API would do this) shows in both pages
+        rt.submit("set_params", m_d=0.42).result(5)
+        for page in (a, b):
+            thumb = _slider(page, "m_d [kg]")
+            assert _wait(lambda t=thumb: float(t.get_attribute("aria-valuenow")) == 0.42)
+    finally:
+        b.close()
+
+
+def test_a_preset_sets_all_sliders_at_once(app: Any, page: Any) -> None:
+    from hule_viz.server.viewer import load_presets
+
+    rt = app.runtime
+    preset = next(p for p in load_presets() if p["id"] == "unstable_wall")
+    lab = page.locator("label", has_text="Preset").first
+    page.locator(f'[id="{lab.get_attribute("for")}"]').click()
+    page.get_by_role("option", name=preset["name"], exact=True).click()
+    page.get_by_text("A stiff wall with nothing to damp it").wait_for(timeout=20_000)
+    page.get_by_role("button", name="Apply preset").click()
+    want = preset["params"]
+    assert _wait(lambda: rt.state()["params"]["k_e"] == want["k_e"])
+    got = rt.state()["params"]
+    for key, value in want.items():
+        assert got[key] == (value if isinstance(value, str) else pytest.approx(value)), key
+    thumb = _slider(page, "k_e [N/m]")
+    assert _wait(lambda: float(thumb.get_attribute("aria-valuenow")) == want["k_e"])
+    assert _wait(lambda: not rt.state()["paused"])  # a preset restarts and plays
+    rt.submit("pause").result(5)

@@ -1,0 +1,403 @@
+"""The real-time runtime (commands, publishing, time keeping), the scene meshes, presets, Z-width
+cache hook, and the serve app's port handling."""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+
+from hule_viz.config import SessionConfig
+from hule_viz.params import ParamError, validate_param
+from hule_viz.server import scene as scene_mod
+from hule_viz.server.runtime import LiveRuntime, RuntimeStoppedError
+from hule_viz.session import Session
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def session() -> Session:
+    return Session(SessionConfig(controller="impedance"), live=True)
+
+
+@pytest.fixture
+def rt(session: Session):
+    session.reset()
+    runtime = LiveRuntime(session, realtime=False, start_paused=True)
+    runtime.start()
+    yield runtime
+    runtime.stop()
+
+
+def _wait(cond, timeout: float = 5.0) -> bool:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+# ---------------------------------------------------------------------- commands
+def test_bad_input_raises_in_the_callers_thread(rt: LiveRuntime) -> None:
+    with pytest.raises(ParamError, match="k_e"):
+        rt.submit("set_params", k_e=-1.0)
+    with pytest.raises(ParamError, match="nonsense"):
+        rt.submit("set_params", nonsense=1.0)
+    with pytest.raises(ParamError, match="kind"):
+        rt.submit("explode")
+    with pytest.raises(ParamError, match="n"):
+        rt.submit("step", n=0)
+    with pytest.raises(ParamError, match="target"):
+        rt.submit("set_hand_target", target=(0.0, float("nan"), 0.0), stiffness=100.0)
+    with pytest.raises(ParamError, match="stiffness"):
+        rt.submit("set_hand_target", target=(0.0, 0.0, 0.0), stiffness=-5.0)
+    assert rt.state()["params"]["k_e"] == 1000.0  # nothing applied
+
+
+def test_set_params_resolves_with_applied_values_and_notifies_listeners(rt: LiveRuntime) -> None:
+    events: list[dict] = []
+    rt.add_listener(events.append)
+    applied = rt.submit("set_params", k_e=2500, K_d=[300, 300, 150, 50, 50, 50]).result(5)
+    assert applied["k_e"] == 2500.0
+    assert applied["K_d"] == [300.0, 300.0, 150.0, 50.0, 50.0, 50.0]
+    assert rt.state()["params"]["k_e"] == 2500.0
+    assert rt.state()["params"]["K_d"][2] == 150.0
+    assert events[-1]["kind"] == "set_params"
+    assert events[-1]["payload"]["k_e"] == 2500.0
+    assert set(events[-1]) == {"t", "step", "row", "kind", "payload"}
+    json.dumps(events)  # JSON-ready for the recorder
+
+
+def test_paused_does_not_advance_and_step_advances_exactly(rt: LiveRuntime) -> None:
+    time.sleep(0.05)
+    assert rt.state()["t"] == 0.0
+    out = rt.submit("step", n=25).result(5)
+    assert out["t"] == pytest.approx(0.025, abs=1e-9)
+    assert rt.state()["steps"] == 25
+    cols, rows = rt.trace_window(1.0)
+    assert len(rows) == 25
+    t = rows[:, cols.index("t")]
+    assert np.all(np.diff(t) > 0)
+
+
+def test_play_pause_reset(rt: LiveRuntime) -> None:
+    rt.submit("play").result(5)
+    assert _wait(lambda: rt.state()["t"] > 0.05)
+    rt.submit("pause").result(5)
+    t_paused = rt.state()["t"]
+    time.sleep(0.05)
+    assert rt.state()["t"] == t_paused
+    assert rt.state()["paused"]
+    rt.submit("reset").result(5)
+    st = rt.state()
+    assert st["t"] == 0.0 and st["steps"] == 0
+    assert len(rt.trace_window(10.0)[1]) == 0
+
+
+def test_run_for_fast_forwards_and_trace_window_decimates(rt: LiveRuntime) -> None:
+    rt.submit("run_for", duration=0.5).result(20)
+    assert rt.state()["t"] == pytest.approx(0.5, abs=1e-6)
+    cols, rows = rt.trace_window(0.2, decimate=10)
+    assert len(rows) == 20
+    t = rows[:, cols.index("t")]
+    assert t[-1] == pytest.approx(rt.state()["t"] - rt.T, abs=1e-9)  # newest row kept
+    assert np.allclose(np.diff(t), 10 * rt.T)
+    snap = rt.snapshot
+    assert snap.t == pytest.approx(0.5, abs=1e-6)
+    assert snap.xpos.shape[1] == 3 and snap.xquat.shape[1] == 4
+
+
+def test_hand_target_is_applied_and_survives_reset(rt: LiveRuntime, session: Session) -> None:
+    target = (0.28, 0.0, -0.40)
+    rt.submit("set_hand_target", target=target, stiffness=300.0).result(5)
+    assert rt.state()["hand_target"] == target
+    rt.submit("reset").result(5)
+    rt.stop()  # the loop no longer owns the session: it is safe to look inside
+    m = session.plant.m
+    jid = session.plant._hand_jnt
+    assert np.all(m.jnt_stiffness[jid] == 300.0)
+
+
+def test_divergence_stops_stepping_and_reset_recovers(session: Session) -> None:
+    session.reset()
+    runtime = LiveRuntime(session, realtime=False, start_paused=True)
+    calls = {"n": 0}
+    original = session.step
+
+    def step() -> bool:
+        calls["n"] += 1
+        if calls["n"] == 30:
+            session._diverge("test: forced divergence at step 30")
+        return original()
+
+    session.step = step  # type: ignore[method-assign]
+    try:
+        runtime.start()
+        runtime.submit("play").result(5)
+        assert _wait(lambda: runtime.state()["diverged"])
+        st = runtime.state()
+        assert "forced divergence" in st["reason"]
+        assert st["passive"] is False
+        t_div = st["t"]
+        time.sleep(0.05)
+        assert runtime.state()["t"] == t_div  # stopped stepping
+        runtime.submit("reset").result(5)
+        assert _wait(lambda: runtime.state()["t"] > 0.01)
+        assert not runtime.state()["diverged"]
+    finally:
+        runtime.stop()
+        del session.step
+
+
+def test_stop_is_idempotent_and_fails_later_commands(session: Session) -> None:
+    session.reset()
+    runtime = LiveRuntime(session, realtime=False, start_paused=True)
+    runtime.start()
+    runtime.start()
+    runtime.stop()
+    runtime.stop()
+    fut = runtime.submit("play")
+    with pytest.raises(RuntimeStoppedError):
+        fut.result(1)
+
+
+def test_realtime_keeps_wall_clock_time(session: Session) -> None:
+    session.reset()
+    with LiveRuntime(session, realtime=True) as runtime:
+        time.sleep(1.2)
+        st = runtime.state()
+    # a shared machine: generous bounds, the benchmark prints the real figures
+    assert 0.8 < st["t"] / 1.2 < 1.1
+    assert 0.7 < st["realtime_factor"] < 1.3
+    assert st["lateness_median_ms"] < 1.0
+    assert st["step_ms"] > 0.0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process mode needs fork")
+def test_process_runtime_commands_state_and_shared_trace(session: Session) -> None:
+    events: list[dict] = []
+    runtime = LiveRuntime(session, realtime=True, process=True, start_paused=True)
+    runtime.add_listener(events.append)
+    runtime.start()
+    try:
+        assert runtime.running and runtime.process
+        with pytest.raises(ParamError, match="k_e"):
+            runtime.submit("set_params", k_e=1e9)
+        assert runtime.submit("set_params", k_e=1500.0).result(10) == {"k_e": 1500.0}
+        assert _wait(lambda: runtime.status["params"]["k_e"] == 1500.0)
+        assert events and events[-1]["kind"] == "set_params"
+        assert runtime.submit("set_params", controller="impedance").result(10) == {
+            "controller": "impedance"
+        }
+        runtime.submit("play").result(10)
+        assert _wait(lambda: runtime.state()["t"] > 0.2)
+        cols, rows = runtime.trace_window(0.1)
+        assert len(rows) == 100
+        assert np.all(np.diff(rows[:, cols.index("t")]) > 0)
+        st = runtime.state()
+        assert st["process"] and st["lateness_median_ms"] >= 0.0
+        assert runtime.snapshot.t > 0.2
+    finally:
+        runtime.stop()
+    assert not runtime.running
+    with pytest.raises(RuntimeStoppedError):
+        runtime.submit("play").result(1)
+
+
+def test_commands_from_many_threads(rt: LiveRuntime) -> None:
+    futs = []
+
+    def worker(i: int) -> None:
+        for j in range(10):
+            futs.append(rt.submit("set_params", k_e=100.0 * (i * 10 + j + 1)))
+
+    threads = [threading.Thread(target=worker, args=(i,)) for i in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for f in futs:
+        f.result(5)
+    assert len(futs) == 40
+
+
+# ---------------------------------------------------------------------- scene meshes
+TINY = """
+<mujoco>
+  <asset><mesh name="tet" vertex="0 0 0  1 0 0  0 1 0  0 0 1"/></asset>
+  <worldbody>
+    <geom type="plane" size="0.5 0.5 0.1"/>
+    <body name="b" pos="0 0 1">
+      <joint type="hinge"/>
+      <geom type="box" size="0.1 0.2 0.3"/>
+      <geom type="sphere" size="0.1"/>
+      <geom type="capsule" size="0.05 0.2"/>
+      <geom type="cylinder" size="0.05 0.2"/>
+      <geom type="ellipsoid" size="0.1 0.2 0.3"/>
+      <geom type="mesh" mesh="tet"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _volume(v: np.ndarray, f: np.ndarray) -> float:
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def test_geom_meshes_are_closed_outward_and_sized() -> None:
+    m = mujoco.MjModel.from_xml_string(TINY)
+    expected = {
+        mujoco.mjtGeom.mjGEOM_BOX: 0.2 * 0.4 * 0.6,
+        mujoco.mjtGeom.mjGEOM_SPHERE: 4 / 3 * np.pi * 0.1**3,
+        mujoco.mjtGeom.mjGEOM_CAPSULE: np.pi * 0.05**2 * 0.4 + 4 / 3 * np.pi * 0.05**3,
+        mujoco.mjtGeom.mjGEOM_CYLINDER: np.pi * 0.05**2 * 0.4,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID: 4 / 3 * np.pi * 0.1 * 0.2 * 0.3,
+    }
+    for gid in range(m.ngeom):
+        mesh = scene_mod.geom_mesh(m, gid)
+        assert mesh is not None
+        v, f = mesh
+        assert f.max() < len(v) and f.dtype == np.uint32
+        typ = int(m.geom_type[gid])
+        if typ in expected:
+            # polygonal approximations are a little smaller than the true solids
+            assert 0.9 * expected[typ] < _volume(v, f) <= 1.001 * expected[typ]
+        elif typ == mujoco.mjtGeom.mjGEOM_MESH:
+            assert _volume(v, f) == pytest.approx(1 / 6, rel=1e-3)
+
+
+def test_quat_from_z_rotates_z_onto_n() -> None:
+    rng = np.random.default_rng(0)
+    for n in [*rng.normal(size=(20, 3)), np.array([0, 0, -1.0]), np.array([0, 0, 1.0])]:
+        q = scene_mod.quat_from_z(n)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, q)
+        assert np.allclose(R.reshape(3, 3) @ [0, 0, 1], n / np.linalg.norm(n), atol=1e-9)
+
+
+# ---------------------------------------------------------------------- presets, Z-width hook
+def test_presets_are_valid_and_explained() -> None:
+    from hule_viz.server.viewer import load_presets
+
+    presets = load_presets(ROOT / "assets" / "presets.json")
+    assert len(presets) >= 6
+    names = [p["name"] for p in presets]
+    assert len(set(names)) == len(names)
+    for p in presets:
+        for key, value in p["params"].items():
+            validate_param(key, value)
+        for key in ("k_e", "element", "b_e", "m_d", "K_d", "B_d", "t_f", "scenario"):
+            assert key in p["params"], (p["name"], key)
+        assert len(p["explain"]) > 80
+        assert "Watch" in p["explain"] or "Try" in p["explain"]
+
+
+def test_load_zwidth_curve_asks_the_module_then_reads_cache_files(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hule_viz.server import viewer
+
+    monkeypatch.setattr(viewer, "ZWIDTH_CACHE_DIRS", [tmp_path])
+    zw: Any = None
+    try:
+        import hule_viz.analysis.zwidth as zw
+    except ImportError:  # not built: only the cache files count
+        zw = None
+    if zw is not None:
+        monkeypatch.setattr(zw, "load_zwidth_curve", lambda element: None, raising=False)
+    assert viewer.load_zwidth_curve("mass") is None
+    result = {
+        "element": "mass",
+        "model": "hule7",
+        "points": [{"value": 0.28, "k_max": 3000.0}, {"value": 0.0, "k_max": 900.0}],
+    }
+    (tmp_path / "zw.json").write_text(json.dumps(result))
+    assert viewer.load_zwidth_curve("mass") == [(0.0, 900.0), (0.28, 3000.0)]
+    assert viewer.load_zwidth_curve("damping") is None
+    if zw is not None:  # the module's own cache wins
+        monkeypatch.setattr(zw, "load_zwidth_curve", lambda element: [(1.0, 5.0), (0.0, 2.0)])
+        assert viewer.load_zwidth_curve("damping") == [(0.0, 2.0), (1.0, 5.0)]
+
+
+def test_status_shows_the_light_and_a_divergence_in_red(session: Session) -> None:
+    from hule_viz.server.viewer import status_html
+
+    st = LiveRuntime(session, realtime=False).state()
+    html = status_html(st)
+    assert "passive" in html and "sim time" in html and "lateness" in html
+    st.update(passive=False)
+    assert "ACTIVE" in status_html(st)
+    st.update(diverged=True, reason="joint speed 60 rad/s > 50 <v_max>")
+    html = status_html(st)
+    assert "DIVERGED" in html and "Reset" in html and "&lt;v_max&gt;" in html
+    assert "#b71c1c" in html  # red
+
+
+# ---------------------------------------------------------------------- the serve app
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _bindable(port: int) -> bool:
+    """Can a server listen on ``port``? (SO_REUSEADDR, as servers bind: a closed connection's
+    TIME-WAIT does not block it, a socket still listening does.)"""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+            s.listen(1)
+        except OSError:
+            return False
+        return True
+
+
+def test_stopping_the_server_frees_both_ports() -> None:
+    from fastapi import FastAPI
+
+    from hule_viz.server.app import ServeApp
+
+    def trivial_api(runtime: LiveRuntime) -> FastAPI:
+        api = FastAPI()
+
+        @api.get("/api/health")
+        def health() -> dict:
+            return {"ok": True, "t": runtime.state()["t"]}
+
+        return api
+
+    port, api_port = _free_port(), _free_port()
+    app = ServeApp(
+        "127.0.0.1",
+        port,
+        api_port,
+        session=Session(SessionConfig(controller="impedance"), live=True),
+        api_factory=trivial_api,
+        start_paused=True,
+    )
+    app.start()
+    try:
+        assert app.server.get_port() == port
+        with urllib.request.urlopen(f"http://127.0.0.1:{api_port}/api/health", timeout=5) as r:
+            assert json.loads(r.read())["ok"] is True
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
+            assert r.status == 200
+        assert not _bindable(port) and not _bindable(api_port)
+    finally:
+        app.stop()
+    assert _wait(lambda: _bindable(port) and _bindable(api_port), timeout=5.0)
+    app.stop()  # idempotent
