@@ -25,9 +25,15 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 
-playwright_sync = pytest.importorskip("playwright.sync_api")
-if shutil.which(CHROMIUM) is None:
-    pytest.skip(f"no Chromium at {CHROMIUM}", allow_module_level=True)
+if os.environ.get("CI"):
+    # CI installs Chromium (.ci/run): there a missing browser is a failure, not a skip
+    import playwright.sync_api as playwright_sync
+
+    assert shutil.which(CHROMIUM), f"no Chromium at {CHROMIUM}"
+else:
+    playwright_sync = pytest.importorskip("playwright.sync_api")
+    if shutil.which(CHROMIUM) is None:
+        pytest.skip(f"no Chromium at {CHROMIUM}", allow_module_level=True)
 
 
 def _free_port() -> int:
