@@ -254,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tf", type=_num, default=5.0, help=_help("t_f"))
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     p.add_argument("--eps", type=_num, default=None,
-                   help="passivity tolerance as a fraction of the peak spring energy (default 0.02)")
+                   help="passivity tolerance, fraction of the peak spring energy (default 0.02)")
     p.add_argument("--checks", type=int, default=None,
                    help="number of damping values at which the passive set is checked to be an"
                         " interval")

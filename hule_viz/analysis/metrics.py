@@ -5,9 +5,9 @@ eps = max(eps_min, eps_fraction x the peak spring energy stored in the wall), bo
 output. Stability: the contact settles instead of chattering or growing. Over the last
 ``window`` seconds of the trial, the wall must not be left and re-entered (no chatter), and the
 true penetration's peak-to-peak must be below ``max(0.2 N / k_e, 5 % of its mean, 2 um)``
-(a spring-force ripple of 0.2 N), and must not have grown from the window before. On the square path, whose lower edge touches the wall once
-per lap, more than one wall entry is a bounce and also unstable. A diverged run is neither
-passive nor stable.
+(a spring-force ripple of 0.2 N), and must not have grown from the window before. On the
+square path, whose lower edge touches the wall once per lap, more than one wall entry is a
+bounce and also unstable. A diverged run is neither passive nor stable.
 
 Tracking errors are RMS over the task phase (after the joint regulator), measured with the TRUE
 end-effector pose: e_pz along z, e_pxy the norm in x-y, e_o the orientation error angle, and

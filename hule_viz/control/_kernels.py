@@ -272,3 +272,56 @@ def vdc_step(  # type: ignore[no-untyped-def]
     """chain_kinematics + vdc_forces in one compiled call: (tau_a_r, e_V, s_B)."""
     R, p, Jw, dJw = chain_kinematics(q, qd, place_R, place_p, axes)
     return vdc_forces(Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0)
+
+
+@njit(cache=True, fastmath=False)
+def phi_from_factor(C):  # type: ignore[no-untyped-def]
+    """phi (n, 10) of L = C C^T (Lemma 1's inverse map, I_o = tr(Sigma) E3 - Sigma)."""
+    n = C.shape[0]
+    out = np.empty((n, 10))
+    L = np.zeros((4, 4))
+    for i in range(n):
+        for a in range(4):
+            for b in range(a, 4):
+                acc = 0.0
+                for c in range(4):
+                    acc += C[i, a, c] * C[i, b, c]
+                L[a, b] = acc
+        tr = L[0, 0] + L[1, 1] + L[2, 2]
+        out[i, 0] = L[3, 3]
+        out[i, 1], out[i, 2], out[i, 3] = L[0, 3], L[1, 3], L[2, 3]
+        out[i, 4], out[i, 5], out[i, 6] = tr - L[0, 0], tr - L[1, 1], tr - L[2, 2]
+        out[i, 7], out[i, 8], out[i, 9] = -L[0, 1], -L[1, 2], -L[0, 2]
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def solve_spd6(A, b):  # type: ignore[no-untyped-def]
+    """x = A^-1 b for a symmetric positive-definite (m, m) A by Cholesky (eq. 18's J J^T)."""
+    m = A.shape[0]
+    Lc = np.zeros((m, m))
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= Lc[j, k] * Lc[j, k]
+        if not s > 0.0:
+            raise np.linalg.LinAlgError("J J^T is singular (kinematic singularity)")
+        Lc[j, j] = np.sqrt(s)
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s -= Lc[i, k] * Lc[j, k]
+            Lc[i, j] = s / Lc[j, j]
+    y = np.zeros(m)
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= Lc[i, k] * y[k]
+        y[i] = s / Lc[i, i]
+    x = np.zeros(m)
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= Lc[k, i] * x[k]
+        x[i] = s / Lc[i, i]
+    return x

@@ -403,6 +403,8 @@ class NaturalAdaptation:
     @property
     def phi(self) -> FloatArray:
         """Estimated parameters ``phi_hat`` (n, 10), paper order."""
+        if self._phi_cache is None and _kernels.AVAILABLE:
+            self._phi_cache = _kernels.phi_from_factor(self._C)
         if self._phi_cache is None:
             # _K_PHI reads the symmetric part, so the unsymmetrized product suffices
             LL = (

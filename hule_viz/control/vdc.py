@@ -195,12 +195,13 @@ class VdcController:
         else:
             J = meas.J
             X_r_dot = self.required_task_velocity(meas, ref)
+            solve = _kernels.solve_spd6 if self.use_kernels else np.linalg.solve
             if self.k_null:
                 u = self.k_null * (self.robot.q_start - q)
                 # qd_r = J+ X_r' + (I - J+ J) u = u + J+ (X_r' - J u)
-                qd_r = u + J.T @ np.linalg.solve(J @ J.T, X_r_dot - J @ u)
+                qd_r = u + J.T @ solve(J @ J.T, X_r_dot - J @ u)
             else:
-                qd_r = J.T @ np.linalg.solve(J @ J.T, X_r_dot)  # eq. 18
+                qd_r = J.T @ solve(J @ J.T, X_r_dot)  # eq. 18
             self.X_r_dot = X_r_dot
             f = -(meas.f_h + meas.f_c)
             self.p_T7 = float((X_r_dot - meas.xd) @ (ref.f_d - f))  # eq. B.8 (VPF at T_7)

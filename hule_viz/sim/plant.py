@@ -72,6 +72,7 @@ class Plant:
             self._res = np.where(hinge, 2.0 * np.pi / cfg.counts_per_rev, LINEAR_RESOLUTION)
         else:
             self._res = np.zeros(n)
+        self._quantized = bool(self._res.any())
         self._alpha = (
             1.0 - np.exp(-2.0 * np.pi * cfg.vel_filter_hz * cfg.T) if cfg.vel_filter_hz > 0 else 1.0
         )
@@ -132,7 +133,7 @@ class Plant:
 
     # ------------------------------------------------------------------ io
     def _quantize(self, q: np.ndarray) -> np.ndarray:
-        if not self._res.any():
+        if not self._quantized:
             return q.copy()
         return np.round(q / self._res) * self._res
 
@@ -140,11 +141,17 @@ class Plant:
         """Read the sensors at the current instant (encoders, differences, handle sensor)."""
         T = self.cfg.T
         q_now = self._quantize(self.d.qpos[self._qadr])
-        self._hist.append(q_now)
-        q = self._hist.pop(0)
+        if self._hist:
+            self._hist.append(q_now)
+            q = self._hist.pop(0)
+        else:
+            q = q_now
         qd_raw = (q - self._q_prev) / T
         self._q_prev = q
-        self._qd_f += self._alpha * (qd_raw - self._qd_f)
+        if self._alpha == 1.0:
+            self._qd_f = qd_raw
+        else:
+            self._qd_f += self._alpha * (qd_raw - self._qd_f)
         f_h = np.zeros(6)
         if self._has_hand:
             # zero-rest-length tendon spring: force on the handle = K_h (p_hand - p_ee)

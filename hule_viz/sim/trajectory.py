@@ -8,6 +8,7 @@ same time scaling along the geodesic R(s) = R0 exp(s log(R0^T R1)).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -134,6 +135,10 @@ class CartesianPath:
             for i in range(len(self.rotations) - 1)
         ]
         self._rotvec = np.array(rv).reshape(-1, 3)  # world-frame rotation vector per segment
+        dp = np.diff(self.positions, axis=0).reshape(-1, 3)
+        self._dp = dp
+        self._twist = np.concatenate([dp, self._rotvec], axis=1) / self.t_f  # per unit ds
+        self._rotates = [bool(r.any()) for r in self._rotvec]
 
     @property
     def duration(self) -> float:
@@ -146,16 +151,13 @@ class CartesianPath:
         tau_all = (t - self.t_start) / self.t_f
         if nseg == 0 or tau_all >= nseg:
             return self.positions[-1].copy(), self.rotations[-1].copy(), np.zeros(6), np.zeros(6)
-        i = int(min(max(np.floor(tau_all), 0), nseg - 1))
+        i = min(max(math.floor(tau_all), 0), nseg - 1)
         s, ds, dds = quintic(tau_all - i)
-        dp = self.positions[i + 1] - self.positions[i]
-        rv = self._rotvec[i]
         R0 = self.rotations[i]
         # world-frame rotation vector rv = R0 log(R0^T R1): R(s) = exp(s [rv]) R0
-        R = _exp_so3(s * rv) @ R0 if rv.any() else R0.copy()
-        xd = np.concatenate([dp * ds, rv * ds]) / self.t_f
-        xdd = np.concatenate([dp * dds, rv * dds]) / self.t_f**2
-        return self.positions[i] + s * dp, R, xd, xdd
+        R = _exp_so3(s * self._rotvec[i]) @ R0 if self._rotates[i] else R0.copy()
+        twist = self._twist[i]
+        return self.positions[i] + s * self._dp[i], R, twist * ds, twist * (dds / self.t_f)
 
 
 def square_path(
