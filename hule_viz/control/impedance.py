@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from hule_viz.config import ImpedanceConfig
+from hule_viz.control import _kernels
 from hule_viz.control.base import Measurement
 from hule_viz.sim.trajectory import Reference
 
@@ -66,7 +67,7 @@ class ImpedanceController:
         self.k_nd = k_nd
         """Null-space damping [1/s]."""
         self._last: dict[str, Any] = {}
-        self._reg = 1e-9 * np.eye(6)
+        self._solve = _kernels.solve_spd6 if _kernels.AVAILABLE else np.linalg.solve
 
     def reset(self, meas: Measurement) -> None:
         self._last = {}
@@ -96,9 +97,9 @@ class ImpedanceController:
             # classical acceleration of the frame at qdd = 0 is Jdot qd
             pin.forwardKinematics(m, d, q, qd, np.zeros(n))
             a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
-            Jpinv = J.T @ np.linalg.inv(J @ J.T + self._reg)  # (n, 6) right pseudo-inverse
             u = self.k_np * (self.q_posture - q) - self.k_nd * qd
-            qdd = Jpinv @ (a_x - a0.vector - J @ u) + u  # = J+ (..) + (I - J+ J) u
+            # qdd = J+ (a_x - Jdot qd) + (I - J+ J) u with J+ = J^T (J J^T)^-1
+            qdd = J.T @ self._solve(J @ J.T, a_x - a0.vector - J @ u) + u
         else:
             # fewer joints than task rows (the 1-DoF paddle): least squares
             qdd = np.linalg.lstsq(J, a_x, rcond=None)[0]
