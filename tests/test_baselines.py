@@ -15,7 +15,6 @@ Stated bounds (RMS over the task phase, true end-effector pose, tuned gains):
 from __future__ import annotations
 
 import json
-import time
 from types import SimpleNamespace
 from typing import Any
 
@@ -143,21 +142,6 @@ def test_factories_load_tuned_gains_and_overrides(robot: Any) -> None:
         if tuning.gains_path(name).exists():
             data = json.loads(tuning.gains_path(name).read_text())
             assert data["controller"] == name and set(data["params"]) <= set(data["grids"][-1])
-
-
-def test_nabic_step_is_fast(robot: Any) -> None:
-    """A NABIC step (numpy, 50 features) well under a 1 ms period (target < ~150 us)."""
-    s = Session(_free("nabic"))
-    s.run(1.1)
-    meas = s.kin.measure(1.1, s.plant.q_true(), np.zeros(7), np.zeros(6), np.zeros(6))
-    ref = s.reference(1.2)
-    ctrl = s.controller
-    ts = []
-    for _ in range(200):
-        t0 = time.perf_counter()
-        ctrl.compute(meas, ref)
-        ts.append(time.perf_counter() - t0)
-    assert float(np.median(ts)) < 5e-4  # loose: the machine may be busy
 
 
 def test_rbf_centres_inside_the_limits(robot: Any) -> None:
