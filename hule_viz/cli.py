@@ -11,7 +11,6 @@ import argparse
 import importlib
 import json
 import logging
-import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hule_viz.jsonable import to_json
 from hule_viz.params import CHOICES, PARAMS, ParamError
 
 __all__ = ["build_parser", "main"]
@@ -176,24 +176,9 @@ def _emit(
     args: argparse.Namespace, result: dict[str, Any], fmt: Callable[[dict[str, Any]], str]
 ) -> None:
     if args.json:
-        print(json.dumps(_jsonable(result)))
+        print(json.dumps(to_json(result)))
     else:
         print(fmt(result))
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else str(v)
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def _delegate(module: str, func: str) -> Callable[[argparse.Namespace], int]:

@@ -66,6 +66,7 @@ import numpy as np
 
 from hule_viz import __version__
 from hule_viz.config import SessionConfig
+from hule_viz.jsonable import to_json
 from hule_viz.params import ParamError
 
 if TYPE_CHECKING:
@@ -127,26 +128,6 @@ class RecordingError(Exception):
 
 
 # ---------------------------------------------------------------------------- JSON helpers
-def to_json(x: Any) -> Any:
-    """``x`` as JSON-ready data: arrays to lists, non-finite floats to "inf"/"-inf"/"nan"."""
-    if isinstance(x, dict):
-        return {str(k): to_json(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [to_json(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return to_json(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        if math.isfinite(v):
-            return v
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return x
-
-
 _NONFINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
 

@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from hule_viz.config import EnvConfig, SessionConfig
+from hule_viz.jsonable import to_json
 from hule_viz.params import ParamError
 
 __all__ = [
@@ -970,7 +971,7 @@ def _cache_store(key: dict[str, Any], result: dict[str, Any]) -> Path:
     path = _cache_path(key)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".partial")
-    data = {"key": key, "code_hash": _code_hash_for(key), "result": _jsonable(result)}
+    data = {"key": key, "code_hash": _code_hash_for(key), "result": to_json(result)}
     tmp.write_text(json.dumps(data, indent=1))
     tmp.replace(path)
     return path
@@ -1091,7 +1092,7 @@ def write_outputs(result: dict[str, Any], out_dir: Path) -> dict[str, str]:
     paths = {"json": out_dir / f"{stem}.json", "csv": out_dir / f"{stem}.csv",
              "png": out_dir / f"{stem}.png"}  # fmt: skip
     tmp = paths["json"].with_suffix(".json.partial")
-    tmp.write_text(json.dumps(_jsonable(result), indent=1))
+    tmp.write_text(json.dumps(to_json(result), indent=1))
     tmp.replace(paths["json"])
     _write_csv(result, paths["csv"])
     plot_zwidth({result["element"]: result}, paths["png"])
@@ -1116,21 +1117,6 @@ def _write_csv(result: dict[str, Any], path: Path) -> None:
                 row += [p.get("k_stability"), p.get("k_passivity")]
             w.writerow(["" if v is None else v for v in row])
     tmp.replace(path)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else str(v)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def _format(result: dict[str, Any]) -> str:
@@ -1215,7 +1201,7 @@ def cli_zwidth(args: argparse.Namespace) -> int:
     if out:
         result["files"] = write_outputs(result, Path(out))
     if getattr(args, "json", False):
-        print(json.dumps(_jsonable(result)))
+        print(json.dumps(to_json(result)))
     else:
         print(_format(result))
     return 0
