@@ -1071,7 +1071,9 @@ class ApiServer:
         self.host = host
         self.port = port
         self._server = uvicorn.Server(
-            uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on")
+            uvicorn.Config(
+                app, host=host, port=port, log_level="warning", access_log=False, lifespan="on"
+            )
         )
         self._thread: threading.Thread | None = None
 
@@ -1080,12 +1082,15 @@ class ApiServer:
         return f"http://{self.host}:{self.port}"
 
     def start(self, timeout: float = 10.0) -> ApiServer:
+        """Serve; returns once the socket is bound (OSError if it cannot bind in ``timeout`` s)."""
         self._thread = threading.Thread(target=self._server.run, name="hule-api", daemon=True)
         self._thread.start()
         deadline = time.monotonic() + timeout
         while not self._server.started:
-            if not self._thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError(f"the API server did not start on {self.host}:{self.port}")
+            if not self._thread.is_alive():
+                raise OSError(f"the API could not start on {self.host}:{self.port}")
+            if time.monotonic() > deadline:
+                raise OSError(f"the API did not start on {self.host}:{self.port} in {timeout:g} s")
             time.sleep(0.01)
         servers = getattr(self._server, "servers", [])
         if servers and servers[0].sockets:
@@ -1093,11 +1098,16 @@ class ApiServer:
         log.info("API on %s (docs at %s/docs)", self.url, self.url)
         return self
 
-    def stop(self) -> None:
+    def stop(self, timeout: float = 10.0) -> None:
+        """Ask uvicorn to exit and wait for its thread; the port is free afterwards (idempotent)."""
+        if self._thread is None:
+            return
         self._server.should_exit = True
-        if self._thread is not None:
-            self._thread.join(timeout=10.0)
-            self._thread = None
+        self._thread.join(timeout=timeout)
+        if self._thread.is_alive():
+            self._server.force_exit = True
+            self._thread.join(timeout=2.0)
+        self._thread = None
 
 
 def cli_api(args: argparse.Namespace) -> int:

@@ -12,17 +12,18 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import json
 import logging
 import signal
 import sys
 import threading
-import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["ApiThread", "ServeApp", "cli_serve", "default_controller"]
+if TYPE_CHECKING:
+    from hule_viz.server.api import ApiServer
+
+__all__ = ["ServeApp", "cli_serve", "default_controller"]
 
 log = logging.getLogger(__name__)
 
@@ -32,65 +33,6 @@ def default_controller() -> str:
     from hule_viz.control import available_controllers
 
     return "vdc" if "vdc" in available_controllers() else "impedance"
-
-
-class ApiThread:
-    """A FastAPI (ASGI) app served by uvicorn in a background thread; :meth:`stop` frees the port.
-
-    Args:
-        app: the ASGI application.
-        host: address to bind.
-        port: TCP port (0 = any free port; :attr:`port` tells which).
-    """
-
-    def __init__(self, app: Any, host: str, port: int) -> None:
-        import uvicorn
-
-        self._config = uvicorn.Config(
-            app, host=host, port=port, log_level="warning", access_log=False, lifespan="on"
-        )
-        self._server = uvicorn.Server(self._config)
-        self._thread: threading.Thread | None = None
-        self.host = host
-        self.port = port
-
-    def start(self, timeout: float = 10.0) -> None:
-        """Start serving; returns once the socket is bound (raises OSError if it cannot bind)."""
-        self._thread = threading.Thread(target=self._server.run, name="hule-api", daemon=True)
-        self._thread.start()
-        t_end = time.monotonic() + timeout
-        while not self._server.started:
-            if not self._thread.is_alive():
-                raise OSError(f"the API could not start on {self.host}:{self.port}")
-            if time.monotonic() > t_end:
-                raise OSError(f"the API did not start on {self.host}:{self.port} in {timeout:g} s")
-            time.sleep(0.02)
-        servers = getattr(self._server, "servers", [])
-        if servers and servers[0].sockets:
-            self.port = int(servers[0].sockets[0].getsockname()[1])
-
-    def stop(self, timeout: float = 10.0) -> None:
-        """Ask uvicorn to exit and wait for its thread (idempotent)."""
-        if self._thread is None:
-            return
-        self._server.should_exit = True
-        self._thread.join(timeout=timeout)
-        if self._thread.is_alive():
-            self._server.force_exit = True
-            self._thread.join(timeout=2.0)
-        self._thread = None
-
-
-def _api_factory() -> Callable[[Any], Any] | None:
-    """``hule_viz.server.api.create_app`` if that module is built, else None."""
-    try:
-        mod = importlib.import_module("hule_viz.server.api")
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("hule_viz.server.api",):
-            raise
-        return None
-    factory = getattr(mod, "create_app", None)
-    return factory if callable(factory) else None
 
 
 class ServeApp:
@@ -134,7 +76,7 @@ class ServeApp:
         self.runtime: Any = None
         self.server: Any = None
         self.viewer: Any = None
-        self.api: ApiThread | None = None
+        self.api: ApiServer | None = None
         self._stopped = threading.Event()
 
     @property
@@ -177,12 +119,11 @@ class ServeApp:
                 self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
             self.viewer = LiveViewer(self.runtime, self.server, **self.viewer_kw)
             if self.api_port:
-                factory = self._api_factory or _api_factory()
-                if factory is None:
-                    log.info("no HTTP API in this build (hule_viz.server.api missing)")
-                else:
-                    self.api = ApiThread(factory(self.runtime), self.host, self.api_port)
-                    self.api.start()
+                from hule_viz.server.api import ApiServer, create_app
+
+                factory = self._api_factory or create_app
+                self.api = ApiServer(factory(self.runtime), self.host, self.api_port)
+                self.api.start()
             self.viewer.start()
         except BaseException:
             self.stop()
