@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import scipy.linalg
+from _bodies import random_body
 from scipy.spatial.transform import Rotation
 
 from hule_viz.control import nal
@@ -20,15 +21,6 @@ DT = 1e-3  # s, the paper's sample time
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(42)
-
-
-def random_body(rng: np.random.Generator) -> tuple[float, np.ndarray, np.ndarray]:
-    """(m, r_c, I_c) of a uniform box of random size, rotated: physically consistent."""
-    m = rng.uniform(0.3, 3.0)
-    a, b, c = rng.uniform(0.02, 0.4, size=3)
-    I_p = m / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
-    Q = Rotation.random(random_state=rng).as_matrix()
-    return m, rng.uniform(-0.2, 0.2, size=3), Q @ np.diag(I_p) @ Q.T
 
 
 def random_phi(rng: np.random.Generator, n: int) -> np.ndarray:
