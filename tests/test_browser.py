@@ -11,19 +11,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _chromium import CHROMIUM, CHROMIUM_ARGS
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = os.environ.get("CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
-"""The system Chromium (Playwright drives it; set CHROMIUM to use another binary)."""
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 if os.environ.get("CI"):
     # CI installs Chromium (.ci/run): there a missing browser is a failure, not a skip
