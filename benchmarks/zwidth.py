@@ -1,6 +1,6 @@
 """Z-width of the HULE on the paper's full grid (Fig. 4a), timed; optionally the figures.
 
-    python benchmarks/zwidth.py [--workers 2] [--write] [--eps] [--contact] [--conform]
+    python benchmarks/zwidth.py [--workers 2] [--write] [--eps] [--contact]
 
 Runs b_e = 0..60 Ns/m step 5 and m_d = 0..1.68 kg step 0.14 (26 values, the value 0 shared by
 both elements) in one pool of worker processes, from a cold start (no cache), with the interval
@@ -13,8 +13,6 @@ time and the wall time (the machine's load average is printed beside it).
             with --write).
 --contact   the Fig. 4b-c runs (k_e = 2500 N/m, t_f = 5 s: no element, b_e = 5 Ns/m,
             m_d = 0.14 kg) and the same at k_e = 20000 N/m (docs/figures/contact_*.png).
---conform   a few values on the plant with delay d exactly and post-step E_c positions
-            (:func:`hule_viz.analysis.paddle.conform_plant`), for comparison.
 """
 
 from __future__ import annotations
@@ -134,7 +132,6 @@ def main() -> None:
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--eps", action="store_true")
     ap.add_argument("--contact", action="store_true")
-    ap.add_argument("--conform", action="store_true")
     ap.add_argument("--no-grid", action="store_true", help="skip the timed grid")
     ap.add_argument("--checks", type=int, default=3, help="interval checks per element")
     args = ap.parse_args()
@@ -142,13 +139,6 @@ def main() -> None:
         out, _ = grid(ZwidthSettings(), args.workers, interval_points=args.checks)
         if args.write:
             write(out)
-    if args.conform:
-        print("\nthe same grid on the conforming plant (delay d exactly, post-step E_c):")
-        sub = {"damping": [0.0, 5.0, 20.0, 60.0], "mass": [0.14, 0.28, 0.56]}
-        out_c, _ = grid(ZwidthSettings(conform_plant=True), args.workers, sub, 0)
-        if args.write:
-            path = ROOT / "assets" / "zwidth" / "zwidth_hule7_conform.json"
-            path.write_text(json.dumps(zwidth._jsonable(out_c), indent=1))
     if args.eps:
         eps_study(args.workers, args.write)
     if args.contact:

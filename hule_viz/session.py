@@ -211,7 +211,7 @@ class Session:
         row[3] = E_c
         row[4] = wall.E_hat
         row[5] = env.delta
-        row[6] = wall.penetration(x_true)
+        row[6] = wall.delta_true
         row[7] = env.v
         row[8] = env.a
         row[9] = env.f_damp

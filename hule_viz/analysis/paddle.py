@@ -65,7 +65,6 @@ __all__ = [
     "bisect_boundary",
     "bounce_energy",
     "closed_loop_matrix",
-    "conform_plant",
     "continuous_growth_rate",
     "growth_rate_from_trace",
     "k_bounce_sim",
@@ -274,11 +273,11 @@ def make_paddle_session(
     cfg.plant.substeps = substeps
     session = Session(cfg)
     session.plant.m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-    conform_plant(session)
+    _reprime(session)
     return session
 
 
-def conform_plant(session: Session) -> None:
+def _reprime(session: Session) -> None:
     """Re-prime the wall's difference filters after the plant's integrator was changed.
 
     The plant itself follows the sampled-data model of THEORY section 5 (a delay of exactly d

@@ -101,7 +101,7 @@ _CODE_FILES = (
     "control/*.py", "analysis/metrics.py",
 )  # fmt: skip
 """Sources (globs in the package) whose content is part of the cache key: the simulation
-(plus ``analysis/paddle.py`` for the paddle and the conforming plant)."""
+(plus ``analysis/paddle.py`` for the paddle)."""
 
 SEARCH_VERSION = 2
 """Version of the search (bracketing, bisection, prediction) in this module, part of the
@@ -141,9 +141,6 @@ class ZwidthSettings:
     """Start every trial from a saved pre-contact session (hule7)."""
     criteria: tuple[str, ...] = ("passive", "stable")
     """Which k_max to search: ``passive`` (E_c test) and/or ``stable``."""
-    conform_plant: bool = False
-    """Run hule7 trials on :func:`hule_viz.analysis.paddle.conform_plant`'s plant (delay d
-    exactly, E_c from post-step positions) instead of the session's own."""
 
     def resolved(self) -> ZwidthSettings:
         """Defaults filled in (controller, eps_fraction)."""
@@ -210,12 +207,7 @@ def _session_config(s: ZwidthSettings) -> SessionConfig:
 def _new_session(s: ZwidthSettings) -> Any:
     from hule_viz.session import Session
 
-    session = Session(_session_config(s))
-    if s.conform_plant:
-        from hule_viz.analysis.paddle import conform_plant
-
-        conform_plant(session)
-    return session
+    return Session(_session_config(s))
 
 
 def _share_robot(session: Any) -> dict[int, Any]:
@@ -902,7 +894,7 @@ _CONTROLLER_FILES = {
 def code_hash(paddle: bool = False, controller: str = "") -> str:
     """SHA-256 over the simulation's source files (a change invalidates cached results).
 
-    paddle: include ``analysis/paddle.py`` (paddle sweeps, the conforming plant); controller:
+    paddle: include ``analysis/paddle.py`` (paddle sweeps); controller:
     leave the modules of the other controllers out.
     """
     pkg = Path(__file__).resolve().parent.parent
@@ -963,7 +955,7 @@ def _cache_load(key: dict[str, Any], *, strict: bool = True) -> dict[str, Any] |
 
 def _code_hash_for(key: dict[str, Any]) -> str:
     st = key["settings"]
-    paddle = st["model"] == "paddle" or bool(st.get("conform_plant"))
+    paddle = st["model"] == "paddle"
     return code_hash(paddle=paddle, controller=st["controller"])
 
 

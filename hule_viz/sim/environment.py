@@ -166,6 +166,11 @@ class VirtualWall:
         return self.E_c
 
     @property
+    def delta_true(self) -> float:
+        """The true penetration at the last :meth:`integrate_energy` [m]."""
+        return self._delta_true
+
+    @property
     def eps(self) -> float:
         """Passivity tolerance [J]: max(eps_min, eps_fraction x peak stored spring energy)."""
         return max(self.cfg.eps_min, self.cfg.eps_fraction * self.E_spring_peak)
