@@ -24,10 +24,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from hule_viz.config import SessionConfig
 from hule_viz.control import Controller, Kinematics, Measurement, make_controller
+from hule_viz.control._kernels import orientation_error
 from hule_viz.model import RobotModel, load_model
 from hule_viz.params import ParamError, validate_param
 from hule_viz.sim.environment import VirtualWall
@@ -95,7 +95,9 @@ class Session:
         self.kin = Kinematics(self.robot.pin_nominal, self.robot.ee_frame)
         self.wall = VirtualWall(self.cfg.env, 0.0, T)
         self.controller: Controller = self._make_controller(self.cfg.controller)
-        n = self.robot.n
+        n = self._n = self.robot.n
+        self._zero_q = np.zeros(n)
+        self._zero_q.flags.writeable = False  # shared by every task-mode reference
         self.trace = Trace(
             [
                 ("t", 1), ("phase", 1), ("f_c", 1), ("E_c", 1), ("E_hat", 1),
@@ -174,8 +176,8 @@ class Session:
             q, qd, qdd = self.regulator(t)
             return Reference(t, "joint", q, qd, qdd, x=self.x_start, R=self.R_start)
         x, R, xd, xdd = self.path(t)
-        z = self.q_start
-        return Reference(t, "task", z, z * 0.0, z * 0.0, x=x, R=R, xd=xd, xdd=xdd, f_d=self._f_d)
+        z = self._zero_q
+        return Reference(t, "task", self.q_start, z, z, x=x, R=R, xd=xd, xdd=xdd, f_d=self._f_d)
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> bool:
@@ -205,21 +207,15 @@ class Session:
         self._x_d = ref.x
         tr = self.trace
         row = tr.row
-        row[0] = s.t
-        row[1] = 0.0 if ref.mode == "joint" else 1.0
-        row[2] = env.f_c
-        row[3] = E_c
-        row[4] = wall.E_hat
-        row[5] = env.delta
-        row[6] = wall.delta_true
-        row[7] = env.v
-        row[8] = env.a
-        row[9] = env.f_damp
+        row[:10] = (
+            s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_hat,
+            env.delta, wall.delta_true, env.v, env.a, env.f_damp,
+        )  # fmt: skip
         row[10:13] = x_true
         row[13:16] = ref.x
-        row[16:19] = pin.log3(ref.R @ plant.ee_rotation().T)
+        row[16:19] = orientation_error(ref.R, plant.ee_rotation_view())
         row[19:22] = s.f_h[:3]
-        n = self.robot.n
+        n = self._n
         row[22 : 22 + n] = plant.tau_applied
         row[22 + n : 22 + 2 * n] = s.q
         tr.commit()

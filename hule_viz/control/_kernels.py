@@ -10,21 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from numba import njit
+from hule_viz._jit import AVAILABLE, njit
 
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    AVAILABLE = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-untyped-def]
-        def wrap(f):  # type: ignore[no-untyped-def]
-            return f
-
-        return wrap
-
-
-__all__ = ["AVAILABLE", "nal_taylor_step", "vdc_forces"]
+__all__ = [
+    "AVAILABLE",
+    "impedance_task",
+    "log3",
+    "nal_taylor_step",
+    "orientation_error",
+    "solve_spd6",
+    "vdc_forces",
+]
 
 
 @njit(cache=True, fastmath=False)
@@ -149,7 +145,8 @@ def nal_taylor_step(C, s, k, theta_max):  # type: ignore[no-untyped-def]
     """C+ = C expm(B), B = k_i C^T S(s_i) C, by a degree-4 Taylor series (nal.py, Lemma 1).
 
     C (n, 4, 4), s (n, 10), k (n,) = dt / (2 gamma). Returns (C+, ok); ok is False when some
-    ||B||_F exceeds ``theta_max`` (the caller then takes the exact eigendecomposition path).
+    ||B||_F exceeds ``theta_max`` or C+ is not finite (the caller then takes the exact
+    eigendecomposition path, which reports an overflow).
     """
     n = C.shape[0]
     out = np.empty_like(C)
@@ -205,6 +202,8 @@ def nal_taylor_step(C, s, k, theta_max):  # type: ignore[no-untyped-def]
                 acc = 0.0
                 for c in range(4):
                     acc += C[i, a, c] * M[c, b]
+                if not np.isfinite(acc):
+                    return out, False  # the caller's exact path reports the overflow
                 out[i, a, b] = acc
     return out, True
 
@@ -275,6 +274,79 @@ def vdc_step(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=False)
+def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u):  # type: ignore[no-untyped-def]
+    """Eq. 23-24 and eq. 18 in one call: (qd_r (n,), X_r' (6,), p_T7 [W]).
+
+    e = [x_d - x; log(R_d R^T)], f = -(f_h + f_c) (the force the HULE exerts, eq. 21),
+    X_r' = xd_d + B_d^-1 (K_d e + f_d - f), qd_r = u + J^T (J J^T)^-1 (X_r' - J u) (u = 0:
+    eq. 18 exactly), p_T7 = (X_r' - xd) . (f_d - f) (eq. B.8).
+    """
+    n = J.shape[1]
+    lw = orientation_error(R_d, R)
+    X = np.empty(6)
+    rhs = np.empty(6)
+    JJt = np.empty((6, 6))
+    p_T7 = 0.0
+    for k in range(6):
+        e = x_d[k] - x[k] if k < 3 else lw[k - 3]
+        df = f_d[k] + (f_h[k] + f_c[k])  # f_d - f
+        X[k] = xd_d[k] + (K_d[k] * e + df) / B_d[k]
+        p_T7 += (X[k] - xd[k]) * df
+    for r in range(6):
+        acc = X[r]
+        for i in range(n):
+            acc -= J[r, i] * u[i]
+        rhs[r] = acc
+        for c in range(r + 1):
+            acc = 0.0
+            for i in range(n):
+                acc += J[r, i] * J[c, i]
+            JJt[r, c] = acc
+            JJt[c, r] = acc
+    y = solve_spd6(JJt, rhs)
+    qd_r = np.empty(n)
+    for i in range(n):
+        acc = u[i]
+        for r in range(6):
+            acc += J[r, i] * y[r]
+        qd_r[i] = acc
+    return qd_r, X, p_T7
+
+
+@njit(cache=True, fastmath=False)
+def vdc_torques(  # type: ignore[no-untyped-def]
+    q, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
+    K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes,
+):  # fmt: skip
+    """One VDC period after qd_r: the filtered qdd_r, eq. 14 and the adaptation signals.
+
+    Updates in place: qdd_r += beta ((qd_r - qd_r_prev) / T - qdd_r) (the filtered
+    derivative), then, after the torques, the integrators int_eV += e_V T, int_ea += e_a T.
+    Actuators (eq. 15-16): tau* = I_m_hat qdd_r + k_d e_a + k_I int e_a with e_a = qd_r - qd,
+    s_a = W_a e_a with W_a picking I_zz. Returns (tau (n,), e_V (n, 6), e_a (n,), s_B (n, 10),
+    s_a (n, 10)).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        qdd_r[i] += beta * ((qd_r[i] - qd_r_prev[i]) / T - qdd_r[i])
+    tau_a_r, e_V, s_B = vdc_step(
+        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes
+    )
+    tau = np.empty(n)
+    e_a = np.empty(n)
+    s_a = np.zeros((n, 10))
+    for i in range(n):
+        e = qd_r[i] - qd[i]
+        e_a[i] = e
+        tau[i] = (I_m_hat[i] * qdd_r[i] + k_d * e + k_I * int_ea[i]) + tau_a_r[i]
+        s_a[i, 6] = qdd_r[i] * e
+        int_ea[i] += e * T
+        for k in range(6):
+            int_eV[i, k] += e_V[i, k] * T
+    return tau, e_V, e_a, s_B, s_a
+
+
+@njit(cache=True, fastmath=False)
 def phi_from_factor(C):  # type: ignore[no-untyped-def]
     """phi (n, 10) of L = C C^T (Lemma 1's inverse map, I_o = tr(Sigma) E3 - Sigma)."""
     n = C.shape[0]
@@ -325,3 +397,101 @@ def solve_spd6(A, b):  # type: ignore[no-untyped-def]
             s -= Lc[k, i] * x[k]
         x[i] = s / Lc[i, i]
     return x
+
+
+@njit(cache=True, fastmath=False)
+def log3(R):  # type: ignore[no-untyped-def]
+    """Rotation vector (3,) [rad] of a rotation matrix R (3, 3), axis * angle in [0, pi].
+
+    Same result as ``pinocchio.log3``: a Taylor series near 0, the symmetric part near pi.
+    """
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    c = min(max(0.5 * (tr - 1.0), -1.0), 1.0)
+    w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    # atan2(sin, cos) is well conditioned at both ends, where arccos(c) is not near pi
+    theta = np.arctan2(0.5 * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2), c)
+    out = np.empty(3)
+    if theta < 1e-4:
+        f = 0.5 * (1.0 + theta * theta / 6.0)  # theta / (2 sin theta)
+        out[0], out[1], out[2] = f * w0, f * w1, f * w2
+        return out
+    if np.pi - theta < 1e-3:
+        # R + R^T = 2 (1 - c) a a^T + 2 c I: the largest axis component from the diagonal,
+        # the others from the off-diagonal terms, the overall sign from R - R^T = 2 sin [a]x
+        cc = 1.0 - c
+        k = 0
+        if R[1, 1] > R[k, k]:
+            k = 1
+        if R[2, 2] > R[k, k]:
+            k = 2
+        ak = np.sqrt(max((R[k, k] - c) / cc, 0.0))
+        wk = (w0, w1, w2)[k]
+        if wk < 0.0:
+            ak = -ak
+        for j in range(3):
+            out[j] = ak if j == k else (R[k, j] + R[j, k]) / (2.0 * cc * ak)
+        nrm = np.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2)
+        for j in range(3):
+            out[j] *= theta / nrm
+        return out
+    f = theta / (2.0 * np.sin(theta))
+    out[0], out[1], out[2] = f * w0, f * w1, f * w2
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def orientation_error(R_d, R):  # type: ignore[no-untyped-def]
+    """log(R_d R^T) (3,) [rad]: the rotation taking R to R_d, world frame."""
+    Rerr = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            Rerr[a, b] = R_d[a, 0] * R[b, 0] + R_d[a, 1] * R[b, 1] + R_d[a, 2] * R[b, 2]
+    return log3(Rerr)
+
+
+@njit(cache=True, fastmath=False)
+def impedance_task(  # type: ignore[no-untyped-def]
+    J, x, R, xd, x_d, R_d, xd_d, xdd_d, f_h, f_c, K_d, B_d, M_d, a0, q, qd, q_post, k_np, k_nd
+):
+    """The task-space law of :mod:`hule_viz.control.impedance` up to the joint accelerations.
+
+    e = [x_d - x; log(R_d R^T)], e_dot = xd_d - xd,
+    a_x = xdd_d + M_d^-1 (K_d e + B_d e_dot + f_h + f_c),
+    u = k_np (q_post - q) - k_nd qd,
+    qdd = J^T (J J^T)^-1 (a_x - a0 - J u) + u   (a0 = Jdot qd, the frame's classical acc.)
+    Returns (qdd (n,), J^T f_h (n,), a_x (6,)).
+    """
+    n = q.shape[0]
+    lw = orientation_error(R_d, R)
+    a_x = np.empty(6)
+    for k in range(6):
+        e = x_d[k] - x[k] if k < 3 else lw[k - 3]
+        a_x[k] = xdd_d[k] + (K_d[k] * e + B_d[k] * (xd_d[k] - xd[k]) + f_h[k] + f_c[k]) / M_d[k]
+    u = np.empty(n)
+    for i in range(n):
+        u[i] = k_np * (q_post[i] - q[i]) - k_nd * qd[i]
+    rhs = np.empty(6)
+    JJt = np.empty((6, 6))
+    for r in range(6):
+        acc = a_x[r] - a0[r]
+        for i in range(n):
+            acc -= J[r, i] * u[i]
+        rhs[r] = acc
+        for c in range(r + 1):
+            acc = 0.0
+            for i in range(n):
+                acc += J[r, i] * J[c, i]
+            JJt[r, c] = acc
+            JJt[c, r] = acc
+    y = solve_spd6(JJt, rhs)
+    qdd = np.empty(n)
+    JTf_h = np.empty(n)
+    for i in range(n):
+        acc = u[i]
+        acc_f = 0.0
+        for r in range(6):
+            acc += J[r, i] * y[r]
+            acc_f += J[r, i] * f_h[r]
+        qdd[i] = acc
+        JTf_h[i] = acc_f
+    return qdd, JTf_h, a_x

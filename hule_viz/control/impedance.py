@@ -50,6 +50,7 @@ class ImpedanceController:
         omega_joint: float = 20.0,
         k_np: float = 25.0,
         k_nd: float = 10.0,
+        use_kernels: bool = True,
     ) -> None:
         self.model = model
         self.data = model.createData()
@@ -67,7 +68,9 @@ class ImpedanceController:
         self.k_nd = k_nd
         """Null-space damping [1/s]."""
         self._last: dict[str, Any] = {}
-        self._solve = _kernels.solve_spd6 if _kernels.AVAILABLE else np.linalg.solve
+        self._zero = np.zeros(model.nv)
+        self.use_kernels = use_kernels and _kernels.AVAILABLE
+        """Run the task-space law as one compiled call (same arithmetic as the numpy path)."""
 
     def reset(self, meas: Measurement) -> None:
         self._last = {}
@@ -89,17 +92,28 @@ class ImpedanceController:
             a = ref.qdd + w * w * (ref.q - q) + 2.0 * w * (ref.qd - qd)
             return pin.rnea(m, d, q, qd, a)
         J = meas.J
+        if n >= 6 and self.use_kernels:
+            # classical acceleration of the frame at qdd = 0 is Jdot qd
+            pin.forwardKinematics(m, d, q, qd, self._zero)
+            a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+            qdd, JTf_h, a_x = _kernels.impedance_task(
+                J, meas.x, meas.R, meas.xd, ref.x, ref.R, ref.xd, ref.xdd, meas.f_h, meas.f_c,
+                self.K_d, self.B_d, self.M_d, a0.vector, q, qd, self.q_posture,
+                self.k_np, self.k_nd,
+            )  # fmt: skip
+            tau = pin.rnea(m, d, q, qd, qdd) - JTf_h
+            self._last = {"a_x": a_x}
+            return tau
         e = np.concatenate([ref.x - meas.x, pin.log3(ref.R @ meas.R.T)])
         e_dot = ref.xd - meas.xd
         f_ext = meas.f_h + meas.f_c
         a_x = ref.xdd + (self.K_d * e + self.B_d * e_dot + f_ext) / self.M_d
         if n >= 6:
-            # classical acceleration of the frame at qdd = 0 is Jdot qd
-            pin.forwardKinematics(m, d, q, qd, np.zeros(n))
+            pin.forwardKinematics(m, d, q, qd, self._zero)
             a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
             u = self.k_np * (self.q_posture - q) - self.k_nd * qd
             # qdd = J+ (a_x - Jdot qd) + (I - J+ J) u with J+ = J^T (J J^T)^-1
-            qdd = J.T @ self._solve(J @ J.T, a_x - a0.vector - J @ u) + u
+            qdd = J.T @ np.linalg.solve(J @ J.T, a_x - a0.vector - J @ u) + u
         else:
             # fewer joints than task rows (the 1-DoF paddle): least squares
             qdd = np.linalg.lstsq(J, a_x, rcond=None)[0]

@@ -150,6 +150,7 @@ class VdcController:
         self._place_R = np.array([M.rotation for M in placements])
         self._place_p = np.array([M.translation for M in placements])
         self._axes = np.asarray(robot.joint_axes, dtype=float).copy()
+        self._zero_n = np.zeros(self.n)
         self._zero_state()
 
     # ------------------------------------------------------------------ protocol
@@ -187,6 +188,8 @@ class VdcController:
         return ref.xd + (self.K_d * e + (ref.f_d - f)) / self.B_d
 
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        if self.use_kernels:
+            return self._compute_kernels(meas, ref)
         q, qd = meas.q, meas.qd
         # ---- required joint velocity (eq. 18 / regulation) and its filtered derivative
         if ref.mode == "joint":
@@ -216,6 +219,31 @@ class VdcController:
         self.act.step(s_a, self.T)
         self.int_eV += self.e_V * self.T
         self.int_ea += self.e_a * self.T
+        return tau
+
+    def _compute_kernels(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        """:meth:`compute` in two compiled calls (same arithmetic as the numpy path)."""
+        q, qd = meas.q, meas.qd
+        if ref.mode == "joint":
+            qd_r = ref.qd + self.lambda_joint * (ref.q - q)
+            self.X_r_dot = meas.J @ qd_r
+        else:
+            u = self.k_null * (self.robot.q_start - q) if self.k_null else self._zero_n
+            qd_r, self.X_r_dot, self.p_T7 = _kernels.vdc_task_velocity(
+                meas.J, meas.x, meas.R, meas.xd, ref.x, ref.R, ref.xd, meas.f_h, meas.f_c,
+                ref.f_d, self.K_d, self.B_d, u,
+            )  # fmt: skip
+        if self.qd_r_prev is None:
+            self.qd_r_prev = qd_r.copy()
+        tau, self.e_V, self.e_a, s_B, s_a = _kernels.vdc_torques(
+            q, qd, qd_r, self.qd_r_prev, self.qdd_r, self._beta, self.T, self.rb.phi,
+            self.act.phi[:, 6], self.int_eV, self.int_ea, self.K_D, self.K_I, self.k_d,
+            self.k_I, ref.f_d, meas.x, G0, self._place_R, self._place_p, self._axes,
+        )  # fmt: skip
+        self.qd_r_prev = qd_r
+        # ---- adaptation (Lemma 1): one step of the NAL per control period
+        self.rb.step(s_B, self.T)
+        self.act.step(s_a, self.T)
         return tau
 
     def torques(

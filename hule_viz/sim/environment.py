@@ -75,6 +75,7 @@ class VirtualWall:
         self.z_e = float(z_e)
         n = np.asarray(cfg.normal, dtype=float)
         self.n = n / np.linalg.norm(n)
+        self._n6 = np.concatenate([self.n, np.zeros(3)])
         fc = cfg.accel_filter_hz
         self._beta = 1.0 - math.exp(-2.0 * math.pi * fc * T) if fc > 0 else 1.0
         self.tdpa_v_min = 1e-4
@@ -103,9 +104,7 @@ class VirtualWall:
 
     def wrench(self, f_c: float) -> np.ndarray:
         """World wrench (6,) [N, N m] on the handle for contact force ``f_c`` [N]."""
-        w = np.zeros(6)
-        w[:3] = f_c * self.n
-        return w
+        return self._n6 * f_c
 
     def update(self, x_meas: np.ndarray) -> EnvStep:
         """Compute the contact force from the sampled end-effector position ``x_meas`` [m]."""

@@ -24,6 +24,7 @@ import numpy as np
 
 from hule_viz.config import PlantConfig
 from hule_viz.model import RobotModel
+from hule_viz.sim._kernels import encoder_sample, hold_torque, state_bounds
 
 __all__ = ["Divergence", "Plant", "Samples"]
 
@@ -79,9 +80,33 @@ class Plant:
         self._has_hand = robot.grip_tendon_id >= 0
         self._hand_jnt = self.m.dof_jntid[robot.hand_dof_adr] if self._has_hand else None
         self._K_grip = float(self.m.tendon_stiffness[robot.grip_tendon_id]) if self._has_hand else 0
+        self._hand_site = robot.hand_site_id if self._has_hand else -1
+        self._bind_views()
+        self._qadr_i = np.ascontiguousarray(self._qadr, dtype=np.int64)
+        self._vadr_i = np.ascontiguousarray(self._vadr, dtype=np.int64)
+        self._act_i = np.ascontiguousarray(self._act, dtype=np.int64)
+        self._tau_max = np.ascontiguousarray(robot.tau_max, dtype=float)
+        self._init_limit_guard()
         self.tau_applied = np.zeros(n)
         self._push = np.zeros(3)
         self.reset()
+
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings")
+
+    def _bind_views(self) -> None:
+        """Views into the MjData buffers (fixed for the data's lifetime) for the kernels."""
+        d = self.d
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
+        self._warnings = d.warning.number
+
+    def __getstate__(self) -> dict[str, object]:
+        # a copied view would no longer alias the copied MjData: rebind after copy/unpickle
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # ------------------------------------------------------------------ state
     def reset(self, qpos: np.ndarray | None = None, q_offset: np.ndarray | None = None) -> None:
@@ -100,18 +125,70 @@ class Plant:
             # slide joints along world axes: hand site = origin + qpos
             self._hand_origin = self.d.site_xpos[self.robot.hand_site_id] - self.d.qpos[hq]
         q = self._quantize(self.d.qpos[self._qadr])
-        self._hist = [q.copy() for _ in range(self.cfg.delay)]  # d samples in flight
+        self._ring = np.tile(q, (self.cfg.delay, 1))  # the d readings in flight, oldest at head
+        self._head = 0
         self._q_prev = q.copy()
         self._qd_f = np.zeros(self.n)
         self.tau_applied = np.zeros(self.n)
         self.d.ctrl[:] = 0.0
         self._warn0 = int(self.d.warning.number.sum())
+        self._set_limits(True)
+        self._guard_limits()
 
     def _place_hand_on_handle(self) -> None:
         ee = self.d.site_xpos[self.robot.ee_site_id]
         hq = self.robot.hand_qpos_adr
         self.d.qpos[hq] += ee - self.d.site_xpos[self.robot.hand_site_id]
         mujoco.mj_forward(self.m, self.d)
+
+    def _init_limit_guard(self) -> None:
+        """Joint limits as MuJoCo constraints only where they can act (exact, ~25 % faster).
+
+        MuJoCo's limit constraint is active only once a joint reaches its range (margin 0), but
+        the constraint pipeline costs ~1 us per physics step even with nothing active. Within
+        one control period a joint moves at most v_max T while it respects the speed bound
+        (which :meth:`advance` enforces), so while every limited joint is farther than
+        2 v_max T from its range the limits cannot engage during the next period and are
+        switched off; nearer, they are on. The trajectory is the same either way
+        (``tests/test_plant.py`` checks it to the last bit).
+        """
+        m = self.m
+        lim = np.flatnonzero(m.jnt_limited.astype(bool) & (m.jnt_margin <= 0.0))
+        self._lim_qadr = m.jnt_qposadr[lim].astype(np.int64)
+        self._lim_lo = np.ascontiguousarray(m.jnt_range[lim, 0], dtype=float)
+        self._lim_hi = np.ascontiguousarray(m.jnt_range[lim, 1], dtype=float)
+        self._limit_bit = int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        # guard only if limits are on in the model and all of them are plain joint limits
+        self._limit_guard = (
+            not (m.opt.disableflags & self._limit_bit)
+            and len(lim) == int(m.jnt_limited.sum())
+            and not bool(np.any(m.tendon_limited))
+        )
+        self.limit_band = 2.0 * self.cfg.v_max * self.cfg.T
+        """Distance to a joint's range [rad] ([m]) inside which its limit is simulated."""
+        self._limits_on = True
+
+    def _set_limits(self, on: bool) -> None:
+        if not self._limit_guard or on == self._limits_on:
+            return
+        if on:
+            self.m.opt.disableflags &= ~self._limit_bit
+        else:
+            self.m.opt.disableflags |= self._limit_bit
+        self._limits_on = on
+
+    def _guard_limits(self) -> None:
+        if self._limit_guard:
+            _, dmin, _ = state_bounds(
+                self._qvel, self._vadr_i, self._qpos,
+                self._lim_qadr, self._lim_lo, self._lim_hi, self._warnings,
+            )  # fmt: skip
+            self._set_limits(not dmin > self.limit_band)
+
+    @property
+    def limits_simulated(self) -> bool:
+        """Whether MuJoCo's joint-limit constraints are on for the coming period."""
+        return self._limits_on
 
     def set_push(self, force_world: np.ndarray) -> None:
         """A constant external force [N] on the end-effector body (the paddle checks' push)."""
@@ -139,26 +216,12 @@ class Plant:
 
     def sample(self) -> Samples:
         """Read the sensors at the current instant (encoders, differences, handle sensor)."""
-        T = self.cfg.T
-        q_now = self._quantize(self.d.qpos[self._qadr])
-        if self._hist:
-            self._hist.append(q_now)
-            q = self._hist.pop(0)
-        else:
-            q = q_now
-        qd_raw = (q - self._q_prev) / T
-        self._q_prev = q
-        if self._alpha == 1.0:
-            self._qd_f = qd_raw
-        else:
-            self._qd_f += self._alpha * (qd_raw - self._qd_f)
-        f_h = np.zeros(6)
-        if self._has_hand:
-            # zero-rest-length tendon spring: force on the handle = K_h (p_hand - p_ee)
-            f_h[:3] = self._K_grip * (
-                self.d.site_xpos[self.robot.hand_site_id] - self.d.site_xpos[self.robot.ee_site_id]
-            )
-        return Samples(self.d.time, q, self._qd_f.copy(), f_h)
+        q, qd, f_h, self._head = encoder_sample(
+            self._qpos, self._qadr_i, self._res, self._ring, self._head, self._q_prev,
+            self._qd_f, self._alpha, self.cfg.T, self._site_xpos, self._hand_site,
+            self.robot.ee_site_id, self._K_grip,
+        )  # fmt: skip
+        return Samples(self.d.time, q, qd, f_h)
 
     def advance(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [N m] (saturated at the actuator limits) for one period T.
@@ -166,11 +229,12 @@ class Plant:
         Raises:
             Divergence: NaN/Inf state, a new MuJoCo warning, or a joint speed past v_max.
         """
-        tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
-        if not np.all(np.isfinite(tau)):
+        applied, finite = hold_torque(
+            np.asarray(tau, dtype=float), self._tau_max, self._ctrl, self._act_i
+        )
+        if not finite:
             raise Divergence("controller produced a non-finite torque")
-        self.tau_applied = tau
-        self.d.ctrl[self._act] = tau
+        self.tau_applied = applied
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
         # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them
         # so the energy bookkeeping and the handle sensor see the present, not h ago
@@ -179,16 +243,17 @@ class Plant:
 
     def _check(self) -> None:
         d = self.d
-        # one reduction: NaN/Inf anywhere in qvel propagates into the max (and fails the test)
-        vmax = float(np.max(np.abs(d.qvel[self._vadr])))
+        vmax, dmin, w = state_bounds(
+            self._qvel, self._vadr_i, self._qpos,
+            self._lim_qadr, self._lim_lo, self._lim_hi, self._warnings,
+        )  # fmt: skip
         if not vmax <= self.cfg.v_max:
-            if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            if vmax == np.inf:
                 raise Divergence(f"non-finite state at t = {d.time:.4f} s")
             raise Divergence(
                 f"joint speed {vmax:.1f} rad/s exceeds the bound {self.cfg.v_max:g} rad/s"
                 f" at t = {d.time:.4f} s"
             )
-        w = int(d.warning.number.sum())
         if w > self._warn0:
             names = [
                 mujoco.mjtWarning(i).name
@@ -197,6 +262,8 @@ class Plant:
             ]
             self._warn0 = w
             raise Divergence(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s")
+        if self._limit_guard:
+            self._set_limits(not dmin > self.limit_band)
 
     # ------------------------------------------------------------------ truth
     def ee_position(self) -> np.ndarray:
@@ -204,7 +271,14 @@ class Plant:
         return self.d.site_xpos[self.robot.ee_site_id].copy()
 
     def ee_rotation(self) -> np.ndarray:
+        """True end-effector rotation (3, 3) (a copy)."""
         return self.d.site_xmat[self.robot.ee_site_id].reshape(3, 3).copy()
+
+    def ee_rotation_view(self) -> np.ndarray:
+        """True end-effector rotation (3, 3): a read-only view, valid until the next step."""
+        v = self._site_xmat[self.robot.ee_site_id].reshape(3, 3)
+        v.flags.writeable = False
+        return v
 
     def q_true(self) -> np.ndarray:
         return self.d.qpos[self._qadr].copy()

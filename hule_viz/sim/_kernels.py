@@ -1,0 +1,106 @@
+"""Compiled per-sample bookkeeping of the sampled-data plant (numba), one call per stage.
+
+At 1 kHz the plant's own work (quantize 7 encoders, delay, difference, filter, read the grip
+force, saturate and check the torques, bound the speeds) is a dozen small numpy operations of
+1-2 us interpreter overhead each. These kernels do the same arithmetic in one call per stage;
+``tests/test_plant.py`` checks them against the plain numpy formulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hule_viz._jit import njit
+
+__all__ = ["encoder_sample", "hold_torque", "state_bounds"]
+
+
+@njit(cache=True, fastmath=False)
+def encoder_sample(  # type: ignore[no-untyped-def]
+    qpos, qadr, res, ring, head, q_prev, qd_f, alpha, T, site_xpos, hand_site, ee_site, K_grip
+):
+    """One sampling instant of the device's electronics (THEORY section 5).
+
+    qpos: MuJoCo qpos; qadr (n,) the robot joints' addresses; res (n,) encoder resolution
+    [rad/count] ([m/count]), 0 = ideal. ring (d, n) holds the d readings in flight (delay d,
+    oldest at ``head``); q_prev (n,) the previous delivered reading and qd_f (n,) the filtered
+    velocity are updated in place; alpha the first-order filter gain (1 = none); T [s].
+    The grip force on the handle is K_grip (p_hand - p_ee) from site_xpos (hand_site < 0: none).
+
+    Returns (q (n,), qd (n,), f_h (6,), new head): fresh arrays.
+    """
+    n = qadr.shape[0]
+    q_now = np.empty(n)
+    for i in range(n):
+        v = qpos[qadr[i]]
+        r = res[i]
+        q_now[i] = np.rint(v / r) * r if r > 0.0 else v
+    d = ring.shape[0]
+    if d > 0:
+        q = ring[head].copy()
+        ring[head] = q_now
+        head = (head + 1) % d
+    else:
+        q = q_now
+    qd = np.empty(n)
+    for i in range(n):
+        raw = (q[i] - q_prev[i]) / T
+        q_prev[i] = q[i]
+        if alpha == 1.0:
+            qd_f[i] = raw
+        else:
+            qd_f[i] += alpha * (raw - qd_f[i])
+        qd[i] = qd_f[i]
+    f_h = np.zeros(6)
+    if hand_site >= 0:
+        for k in range(3):
+            f_h[k] = K_grip * (site_xpos[hand_site, k] - site_xpos[ee_site, k])
+    return q, qd, f_h, head
+
+
+@njit(cache=True, fastmath=False)
+def hold_torque(tau, tau_max, ctrl, act):  # type: ignore[no-untyped-def]
+    """Saturate ``tau`` at +-tau_max and write it to ctrl[act] (the ZOH for the next period).
+
+    Returns the applied torques (a fresh array) and whether all were finite (if not, ctrl is
+    left untouched).
+    """
+    n = tau.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        t = tau[i]
+        if not np.isfinite(t):
+            return out, False
+        m = tau_max[i]
+        out[i] = m if t > m else (-m if t < -m else t)
+    for i in range(n):
+        ctrl[act[i]] = out[i]
+    return out, True
+
+
+@njit(cache=True, fastmath=False)
+def state_bounds(qvel, vadr, qpos, lim_qadr, lim_lo, lim_hi, warnings):  # type: ignore[no-untyped-def]
+    """After a period: (max |qd| of the robot joints [rad/s] (inf if any velocity or position
+    is not finite), smallest distance of a limited joint to its range [rad] ([m]),
+    total MuJoCo warning count)."""
+    for i in range(qvel.shape[0]):
+        if not np.isfinite(qvel[i]):
+            return np.inf, -np.inf, 0
+    for i in range(qpos.shape[0]):
+        if not np.isfinite(qpos[i]):
+            return np.inf, -np.inf, 0
+    vmax = 0.0
+    for i in range(vadr.shape[0]):
+        a = abs(qvel[vadr[i]])
+        if a > vmax:
+            vmax = a
+    dmin = np.inf
+    for j in range(lim_qadr.shape[0]):
+        q = qpos[lim_qadr[j]]
+        dist = min(q - lim_lo[j], lim_hi[j] - q)
+        if dist < dmin:
+            dmin = dist
+    w = 0
+    for i in range(warnings.shape[0]):
+        w += warnings[i]
+    return vmax, dmin, w
