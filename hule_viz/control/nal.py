@@ -432,9 +432,7 @@ class NaturalAdaptation:
             raise ValueError(f"dt must be >= 0 s, got {dt}")
         C = self._C
         if _kernels.AVAILABLE:
-            C_new, ok = _kernels.nal_taylor_step(
-                C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA
-            )
+            C_new, ok = _kernels.nal_taylor_step(C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA)
             if ok:  # the kernel also checked that C+ is finite
                 self._C = C_new
                 self._phi_cache = self._L_cache = None
