@@ -8,8 +8,10 @@ Prints (and with --json, one JSON object):
 
 - control-tick lateness [ms]: median, p99, max over the measurement window. Lateness of tick k
   is when its computation started minus its wall-clock due time (see hule_viz.server.runtime);
-- the same for a bare 1 kHz sleep loop in a separate process (no simulation, no page) run
-  beforehand: the floor this machine's scheduler sets;
+- the same for a bare 1 kHz loop in a separate process (no simulation, no page) run
+  beforehand, once sleeping until each tick and once busy-waiting on the clock: the floor this
+  machine sets (the busy-wait has no wake-up latency: what remains is time the machine takes
+  from a running process);
 - real-time factor and control-step compute time;
 - scene update rate and trace update rate [Hz] as received by the browser (websocket frames
   carrying body poses / uPlot data, decoded);
@@ -46,10 +48,12 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _bare_loop(seconds: float, out: Any) -> None:
-    """A 1 kHz sleep-until-due loop doing nothing: the machine's own wake-up lateness.
+def _bare_loop(seconds: float, out: Any, spin: bool = False) -> None:
+    """A 1 kHz loop doing nothing but wait for each tick: the machine's own lateness.
 
-    It asks for the same scheduling as the runtime loop (SCHED_FIFO when permitted).
+    It asks for the same scheduling as the runtime loop (SCHED_FIFO when permitted) and waits by
+    sleeping until due, or (``spin``) by busy-waiting on the clock, which removes the sleep's
+    wake-up latency and leaves only what the machine itself takes away from a running process.
     """
     from hule_viz.server.runtime import _raise_priority
 
@@ -57,20 +61,25 @@ def _bare_loop(seconds: float, out: Any) -> None:
     T = 1e-3
     n = int(seconds / T)
     late = np.empty(n)
-    t0 = time.perf_counter()
+    perf = time.perf_counter
+    t0 = perf()
     for k in range(n):
         due = t0 + k * T
-        wait = due - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-        late[k] = time.perf_counter() - due
+        if spin:
+            while perf() < due:
+                pass
+        else:
+            wait = due - perf()
+            if wait > 0:
+                time.sleep(wait)
+        late[k] = perf() - due
     out.put((late, prio))
 
 
-def bare_baseline(seconds: float) -> tuple[np.ndarray, str]:
+def bare_baseline(seconds: float, spin: bool = False) -> tuple[np.ndarray, str]:
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
-    p = ctx.Process(target=_bare_loop, args=(seconds, q))
+    p = ctx.Process(target=_bare_loop, args=(seconds, q, spin))
     p.start()
     late, prio = q.get(timeout=seconds + 30)
     p.join()
@@ -180,6 +189,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not args.no_baseline:
         late, prio = bare_baseline(min(args.seconds, 20.0))
         result["bare_loop_lateness_ms"] = {**stats_ms(late), "priority": prio}
+        late, prio = bare_baseline(min(args.seconds, 20.0), spin=True)
+        result["bare_spin_lateness_ms"] = {**stats_ms(late), "priority": prio}
 
     runtime_kw: dict[str, Any] = {}
     if args.thread:
@@ -277,13 +288,15 @@ def main() -> int:
     if args.json:
         print(json.dumps(res))
         return 0
-    b = res.get("bare_loop_lateness_ms")
     lm = res["lateness_ms"]
-    if b:
-        print(
-            f"bare 1 kHz sleep loop, {b['priority']} (machine floor): median {b['median']:.3f} ms, "
-            f"p99 {b['p99']:.3f} ms, max {b['max']:.1f} ms, >1 ms {b['over_1ms_pct']:.2f} %"
-        )
+    for key, what in (("bare_loop_lateness_ms", "sleep"), ("bare_spin_lateness_ms", "busy-wait")):
+        b = res.get(key)
+        if b:
+            print(
+                f"bare 1 kHz {what} loop, {b['priority']} (machine floor): median "
+                f"{b['median']:.3f} ms, p99 {b['p99']:.3f} ms, max {b['max']:.1f} ms, "
+                f">1 ms {b['over_1ms_pct']:.2f} %"
+            )
     print(
         f"control-tick lateness over {res['seconds']:g} s ({lm['n']} ticks): median "
         f"{lm['median']:.3f} ms, p99 {lm['p99']:.3f} ms, max {lm['max']:.1f} ms, "

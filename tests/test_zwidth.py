@@ -61,13 +61,57 @@ def test_a_good_prediction_needs_few_trials() -> None:
 
 
 def test_searcher_records_interval_violations() -> None:
-    s = ZwidthSettings(model="paddle", criteria=("passive",)).resolved()
+    """Verdicts that contradict the final bracket (from the other criterion's trials) are
+    listed; they do not move the bracket."""
+    s = ZwidthSettings(model="paddle").resolved()
     x = Searcher("damping", 1.0, s)
     x.activate("passive", None)
-    x.tell(_result(1000.0, True, True))
-    x.tell(_result(2000.0, False, True))
-    x.tell(_result(3000.0, True, True))  # passive above a non-passive k_e
-    assert x.result()["k_max_anomalies"] == [3000.0]
+    x.activate("stable", None)
+    # passive below 1500 N/m and again in [3000, 3500); stable below 3200 N/m
+    n = 0
+    while not x.done:
+        for k in x.requests():
+            x.tell(_result(k, k < 1500.0 or 3000.0 <= k < 3500.0, k < 3200.0))
+            n += 1
+        assert n < 100
+    res = x.result()
+    lo, hi = res["k_max_bracket"]
+    assert lo < 1500.0 <= hi
+    assert res["k_max_anomalies"] and all(3000.0 <= k < 3500.0 for k in res["k_max_anomalies"])
+    assert "k_max_stable_anomalies" not in res
+
+
+def test_search_does_not_depend_on_the_order_trials_finish() -> None:
+    """Both criteria's trials in flight at once, answered in every order: the same k_e asked
+    and the same results (the next value's prediction is taken from them)."""
+    s = ZwidthSettings(model="paddle").resolved()
+
+    def oracle(k: float) -> TrialResult:
+        return _result(k, k < 2345.0, k < 4321.0)
+
+    outcomes = set()
+    for order in ("fifo", "lifo", "stable_first"):
+        x = Searcher("damping", 1.0, s)
+        x.activate("passive", 1800.0)
+        x.activate("stable", 5000.0)
+        flying: list[tuple[float, frozenset[str]]] = []
+        asked: list[float] = []
+        while not x.done:
+            for k, need in x.requests().items():
+                if all(k != f[0] for f in flying):
+                    flying.append((k, need))
+                    asked.append(k)
+            if order == "fifo":
+                k, _ = flying.pop(0)
+            elif order == "lifo":
+                k, _ = flying.pop()
+            else:
+                flying.sort(key=lambda f: "stable" not in f[1])
+                k, _ = flying.pop(0)
+            x.tell(oracle(k))
+        res = x.result()
+        outcomes.add((res["k_max"], res["k_max_stable"], tuple(sorted(set(asked)))))
+    assert len(outcomes) == 1, outcomes
 
 
 def test_prediction() -> None:

@@ -86,7 +86,11 @@ def plot_zwidth(results: dict[str, dict[str, Any]], path: Path | str) -> Path:
             twin = ax_raw.twiny()
             ax = twin
         _draw(ax, v, r, color, LABELS.get(el, el))
-        ax.set_xlabel(f"{r['param']} [{r['unit']}]", color=color)
+        if ax is ax_raw and i > 0:  # a second element on the first one's axis: name both
+            names = ax.get_xlabel().rsplit(" [", 1)[0]
+            ax.set_xlabel(f"{names}, {r['param']} [{r['unit']}]", color="black")
+        else:
+            ax.set_xlabel(f"{r['param']} [{r['unit']}]", color=color)
         crit = float(r.get("critical_value") or (v.max() if v.size else 1.0)) or 1.0
         _draw(ax_n, v / crit, r, color, f"{LABELS.get(el, el)} / {crit:g} {r['unit']}", 10.0)
     first = results[elements[0]]

@@ -103,7 +103,7 @@ _CODE_FILES = (
 """Sources (globs in the package) whose content is part of the cache key: the simulation
 (plus ``analysis/paddle.py`` for the paddle)."""
 
-SEARCH_VERSION = 2
+SEARCH_VERSION = 3
 """Version of the search (bracketing, bisection, prediction) in this module, part of the
 cache key: bump it when a change here changes which k_e are tried."""
 
@@ -356,8 +356,6 @@ class _Bracket:
     """Current expansion factor while only one side is known (squared after each use)."""
     expand_k: float | None = None
     """The expansion k_e [N/m] this criterion asked for last (its result squares ``step``)."""
-    anomalies: list[float] = field(default_factory=list)
-    """k_e where a verdict contradicted the interval assumption."""
 
 
 def _round_k(k: float) -> float:
@@ -372,9 +370,11 @@ class Searcher:
     and asks for the next k_e: its start (a prediction from the neighbouring value, or
     ``k_start``), then expansions by a factor that squares at each step while only one side is
     known (x 1.04, 1.08, 1.17, ... after a prediction; x 2, 4, 16 from ``k_start``), then
-    geometric bisection until hi / lo - 1 <= rel_tol. Every trial answers the criteria it
-    evaluated. The k_e sequence depends only on this value's results and its start, never on
-    the scheduling, so sweeps are identical whatever the number of workers.
+    geometric bisection until hi / lo - 1 <= rel_tol. A trial narrows the bracket of each
+    criterion that asked for its k_e (one trial serves both when they ask for the same k_e),
+    never that of a criterion that did not: the k_e sequence of a criterion then depends only
+    on its own verdicts and its start, never on which trials finished first, so sweeps are
+    identical whatever the number of workers and the machine's load.
     """
 
     PREDICTED_STEP = 1.04
@@ -386,6 +386,9 @@ class Searcher:
         self.trials: dict[float, TrialResult] = {}
         """k_e -> this value's trial result (verdicts of several runs at one k_e merged)."""
         self.brackets = {c: _Bracket() for c in CRITERIA}
+        self._asked: dict[str, set[float]] = {c: set() for c in CRITERIA}
+        """k_e each criterion asked for: only those narrow its bracket."""
+        self._applied: dict[str, set[float]] = {c: set() for c in CRITERIA}
 
     def activate(self, c: str, prediction: float | None) -> None:
         """Let criterion ``c`` start, at ``prediction`` [N/m] (None: ``k_start``, step x 2)."""
@@ -434,17 +437,26 @@ class Searcher:
         """k_e [N/m] -> the criteria that need a verdict there now."""
         out: dict[float, set[str]] = {}
         for c in self.s.criteria:
-            k = self._next(c)
-            if k is None:
-                continue
-            have = self.trials.get(k)
-            if have is not None and getattr(have, c) is not None:  # pragma: no cover
-                continue
-            out.setdefault(k, set()).add(c)
+            while True:
+                k = self._next(c)
+                if k is None:
+                    break
+                self._asked[c].add(k)
+                have = self.trials.get(k)
+                if have is not None and getattr(have, c) is not None:
+                    self._apply(c, have)  # another criterion's trial already answers it
+                    continue
+                out.setdefault(k, set()).add(c)
+                break
         return {k: frozenset(v) for k, v in out.items()}
 
     def tell(self, r: TrialResult) -> None:
-        """Record a trial and narrow the brackets of the criteria it evaluated."""
+        """Record a trial; it narrows the bracket of each criterion that asked for its k_e.
+
+        A criterion learns only from the k_e it asked for itself, never from a trial another
+        criterion happened to have finished by then: its sequence of k_e (and so its result,
+        and the next value's prediction) does not depend on the order in which trials finish.
+        """
         old = self.trials.get(r.k_e)
         if old is not None:  # merge the verdicts of another run at the same k_e
             r = dataclasses.replace(r)
@@ -454,24 +466,24 @@ class Searcher:
             r.extra = {**old.extra, **r.extra}
         self.trials[r.k_e] = r
         for c in CRITERIA:
-            ok = getattr(r, c)
-            if ok is None:
-                continue
-            b = self.brackets[c]
-            expanding = b.lo is None or b.hi is None
-            if ok:
-                if b.hi is not None and r.k_e > b.hi:
-                    b.anomalies.append(r.k_e)
-                elif b.lo is None or r.k_e > b.lo:
-                    b.lo = r.k_e
-            else:
-                if b.lo is not None and r.k_e < b.lo:
-                    b.anomalies.append(r.k_e)
-                elif b.hi is None or r.k_e < b.hi:
-                    b.hi = r.k_e
-            if expanding and r.k_e == b.expand_k:
-                b.step = b.step * b.step
-                b.expand_k = None
+            if r.k_e in self._asked[c] and getattr(r, c) is not None:
+                self._apply(c, r)
+
+    def _apply(self, c: str, r: TrialResult) -> None:
+        if r.k_e in self._applied[c]:
+            return
+        self._applied[c].add(r.k_e)
+        ok = getattr(r, c)
+        b = self.brackets[c]
+        expanding = b.lo is None or b.hi is None
+        if ok:
+            if (b.lo is None or r.k_e > b.lo) and (b.hi is None or r.k_e < b.hi):
+                b.lo = r.k_e
+        elif (b.hi is None or r.k_e < b.hi) and (b.lo is None or r.k_e > b.lo):
+            b.hi = r.k_e
+        if expanding and r.k_e == b.expand_k:
+            b.step = b.step * b.step
+            b.expand_k = None
 
     def remaining_estimate(self) -> int:
         """Trials still expected (for the progress bar)."""
@@ -486,6 +498,21 @@ class Searcher:
             else:
                 n += max(1, math.ceil(math.log2(math.log(max(b.hi / b.lo, 1.0001)) / tol)))
         return n
+
+    def anomalies(self, c: str) -> list[float]:
+        """k_e of this value's trials whose verdict on ``c`` contradicts the final bracket
+        (ok above its hi, or not ok below its lo): the passive set is not an interval there."""
+        b = self.brackets[c]
+        out = []
+        for k, r in self.trials.items():
+            ok = getattr(r, c)
+            if ok is None:
+                continue
+            if (ok and b.hi is not None and k > b.hi) or (
+                not ok and b.lo is not None and k < b.lo
+            ):
+                out.append(k)
+        return sorted(out)
 
     def k_of(self, c: str) -> float:
         """The criterion's result: the largest k_e [N/m] verified ok (0 if none)."""
@@ -503,8 +530,9 @@ class Searcher:
                 continue
             out[key] = self.k_of(c)
             out[f"{key}_bracket"] = [self.k_of(c), b.hi]
-            if b.anomalies:
-                out[f"{key}_anomalies"] = sorted(b.anomalies)
+            anomalies = self.anomalies(c)
+            if anomalies:
+                out[f"{key}_anomalies"] = anomalies
         out["capped"] = any((out[k] or 0.0) >= K_CAP for k in ("k_max", "k_max_stable"))
         out["trials"] = len(self.trials)
         return out

@@ -274,26 +274,14 @@ def vdc_step(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=False)
-def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u):  # type: ignore[no-untyped-def]
-    """Eq. 23-24 and eq. 18 in one call: (qd_r (n,), X_r' (6,), p_T7 [W]).
-
-    e = [x_d - x; log(R_d R^T)], f = -(f_h + f_c) (the force the HULE exerts, eq. 21),
-    X_r' = xd_d + B_d^-1 (K_d e + f_d - f), qd_r = u + J^T (J J^T)^-1 (X_r' - J u) (u = 0:
-    eq. 18 exactly), p_T7 = (X_r' - xd) . (f_d - f) (eq. B.8).
-    """
+def min_norm_correction(J, b, u):  # type: ignore[no-untyped-def]
+    """u + J^T (J J^T)^-1 (b - J u): the joint vector nearest to u with J x = b (J (6, n),
+    n >= 6, full row rank; eq. 18 with a null-space term, and the impedance law's qdd)."""
     n = J.shape[1]
-    lw = orientation_error(R_d, R)
-    X = np.empty(6)
     rhs = np.empty(6)
     JJt = np.empty((6, 6))
-    p_T7 = 0.0
-    for k in range(6):
-        e = x_d[k] - x[k] if k < 3 else lw[k - 3]
-        df = f_d[k] + (f_h[k] + f_c[k])  # f_d - f
-        X[k] = xd_d[k] + (K_d[k] * e + df) / B_d[k]
-        p_T7 += (X[k] - xd[k]) * df
     for r in range(6):
-        acc = X[r]
+        acc = b[r]
         for i in range(n):
             acc -= J[r, i] * u[i]
         rhs[r] = acc
@@ -304,12 +292,32 @@ def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u): 
             JJt[r, c] = acc
             JJt[c, r] = acc
     y = solve_spd6(JJt, rhs)
-    qd_r = np.empty(n)
+    out = np.empty(n)
     for i in range(n):
         acc = u[i]
         for r in range(6):
             acc += J[r, i] * y[r]
-        qd_r[i] = acc
+        out[i] = acc
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u):  # type: ignore[no-untyped-def]
+    """Eq. 23-24 and eq. 18 in one call: (qd_r (n,), X_r' (6,), p_T7 [W]).
+
+    e = [x_d - x; log(R_d R^T)], f = -(f_h + f_c) (the force the HULE exerts, eq. 21),
+    X_r' = xd_d + B_d^-1 (K_d e + f_d - f), qd_r = u + J^T (J J^T)^-1 (X_r' - J u) (u = 0:
+    eq. 18 exactly), p_T7 = (X_r' - xd) . (f_d - f) (eq. B.8).
+    """
+    lw = orientation_error(R_d, R)
+    X = np.empty(6)
+    p_T7 = 0.0
+    for k in range(6):
+        e = x_d[k] - x[k] if k < 3 else lw[k - 3]
+        df = f_d[k] + (f_h[k] + f_c[k])  # f_d - f
+        X[k] = xd_d[k] + (K_d[k] * e + df) / B_d[k]
+        p_T7 += (X[k] - xd[k]) * df
+    qd_r = min_norm_correction(J, X, u)
     return qd_r, X, p_T7
 
 
@@ -470,28 +478,12 @@ def impedance_task(  # type: ignore[no-untyped-def]
     u = np.empty(n)
     for i in range(n):
         u[i] = k_np * (q_post[i] - q[i]) - k_nd * qd[i]
-    rhs = np.empty(6)
-    JJt = np.empty((6, 6))
+    b = np.empty(6)
     for r in range(6):
-        acc = a_x[r] - a0[r]
-        for i in range(n):
-            acc -= J[r, i] * u[i]
-        rhs[r] = acc
-        for c in range(r + 1):
-            acc = 0.0
-            for i in range(n):
-                acc += J[r, i] * J[c, i]
-            JJt[r, c] = acc
-            JJt[c, r] = acc
-    y = solve_spd6(JJt, rhs)
-    qdd = np.empty(n)
-    JTf_h = np.empty(n)
+        b[r] = a_x[r] - a0[r]
+    qdd = min_norm_correction(J, b, u)
+    JTf_h = np.zeros(n)
     for i in range(n):
-        acc = u[i]
-        acc_f = 0.0
         for r in range(6):
-            acc += J[r, i] * y[r]
-            acc_f += J[r, i] * f_h[r]
-        qdd[i] = acc
-        JTf_h[i] = acc_f
+            JTf_h[i] += J[r, i] * f_h[r]
     return qdd, JTf_h, a_x
