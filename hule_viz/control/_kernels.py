@@ -46,6 +46,7 @@ def vdc_forces(  # type: ignore[no-untyped-def]
     Vr = np.zeros(6)
     dVr = np.zeros(6)
     W = np.zeros((6, 10))
+    b = np.empty((3, 6))  # rows: V, V_r, dV_r in body coordinates (all rewritten per link)
     for i in range(n):
         for k in range(6):
             V[k] += Jw[k, i] * qd[i]
@@ -53,7 +54,6 @@ def vdc_forces(  # type: ignore[no-untyped-def]
             dVr[k] += Jw[k, i] * qdd_r[i] + dJw[k, i] * qd_r[i]
         # world (about the origin) -> body: v_B = R^T (v + w x p), w_B = R^T w
         px, py, pz = p[i, 0], p[i, 1], p[i, 2]
-        b = np.zeros((3, 6))  # rows: V, V_r, dV_r in body coordinates
         for r, src in enumerate((V, Vr, dVr)):
             c0, c1, c2 = _cross(src[3], src[4], src[5], px, py, pz)
             lv0, lv1, lv2 = src[0] + c0, src[1] + c1, src[2] + c2
@@ -222,45 +222,68 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
     p = np.zeros((n, 3))
     Jw = np.zeros((6, n))
     dJw = np.zeros((6, n))
-    Rp = np.eye(3)
-    pp = np.zeros(3)
-    w = np.zeros(3)  # world angular velocity of the parent link
-    vp = np.zeros(3)  # world velocity of the parent joint origin
+    # 3x3 products written out: numba's @ calls BLAS, ~1 us per call at this size
+    A = np.empty((3, 3))
+    Rot = np.empty((3, 3))
+    a = np.empty(3)
+    pi = np.empty(3)
+    w0 = w1 = w2 = 0.0  # world angular velocity of the parent link
+    v0 = v1 = v2 = 0.0  # world velocity of the parent joint origin
+    pp0 = pp1 = pp2 = 0.0
     for i in range(n):
         # R_i = R_{i-1} place_R_i Rot(axis_i, q_i); p_i = p_{i-1} + R_{i-1} place_p_i
-        A = Rp @ place_R[i]
-        pi = pp + Rp @ place_p[i]
+        for r in range(3):
+            for k in range(3):
+                if i == 0:
+                    A[r, k] = place_R[i, r, k]
+                else:
+                    A[r, k] = (
+                        R[i - 1, r, 0] * place_R[i, 0, k]
+                        + R[i - 1, r, 1] * place_R[i, 1, k]
+                        + R[i - 1, r, 2] * place_R[i, 2, k]
+                    )
+            if i == 0:
+                pi[r] = place_p[i, r]
+            else:
+                pi[r] = p[i - 1, r] + (
+                    R[i - 1, r, 0] * place_p[i, 0]
+                    + R[i - 1, r, 1] * place_p[i, 1]
+                    + R[i - 1, r, 2] * place_p[i, 2]
+                )
         ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
-        c, s = np.cos(q[i]), np.sin(q[i])
+        c, sn = np.cos(q[i]), np.sin(q[i])
         C1 = 1.0 - c
-        Rot = np.array(
-            [
-                [c + ux * ux * C1, ux * uy * C1 - uz * s, ux * uz * C1 + uy * s],
-                [uy * ux * C1 + uz * s, c + uy * uy * C1, uy * uz * C1 - ux * s],
-                [uz * ux * C1 - uy * s, uz * uy * C1 + ux * s, c + uz * uz * C1],
-            ]
-        )
-        Ri = A @ Rot
-        a = A @ axes[i]  # world joint axis (the rotation about it does not move it)
+        Rot[0, 0] = c + ux * ux * C1
+        Rot[0, 1] = ux * uy * C1 - uz * sn
+        Rot[0, 2] = ux * uz * C1 + uy * sn
+        Rot[1, 0] = uy * ux * C1 + uz * sn
+        Rot[1, 1] = c + uy * uy * C1
+        Rot[1, 2] = uy * uz * C1 - ux * sn
+        Rot[2, 0] = uz * ux * C1 - uy * sn
+        Rot[2, 1] = uz * uy * C1 + ux * sn
+        Rot[2, 2] = c + uz * uz * C1
+        for r in range(3):
+            for cc in range(3):
+                R[i, r, cc] = A[r, 0] * Rot[0, cc] + A[r, 1] * Rot[1, cc] + A[r, 2] * Rot[2, cc]
+            # world joint axis (the rotation about it does not move it)
+            a[r] = A[r, 0] * axes[i, 0] + A[r, 1] * axes[i, 1] + A[r, 2] * axes[i, 2]
         # the joint origin moves with the parent link
-        c0, c1, c2 = _cross(w[0], w[1], w[2], pi[0] - pp[0], pi[1] - pp[1], pi[2] - pp[2])
-        v_i = np.array([vp[0] + c0, vp[1] + c1, vp[2] + c2])
+        c0, c1, c2 = _cross(w0, w1, w2, pi[0] - pp0, pi[1] - pp1, pi[2] - pp2)
+        vi0, vi1, vi2 = v0 + c0, v1 + c1, v2 + c2
         # column i: angular a, linear about the origin p_i x a
         l0, l1, l2 = _cross(pi[0], pi[1], pi[2], a[0], a[1], a[2])
         # da/dt = w_parent x a (the axis is fixed in the parent link)
-        da0, da1, da2 = _cross(w[0], w[1], w[2], a[0], a[1], a[2])
+        da0, da1, da2 = _cross(w0, w1, w2, a[0], a[1], a[2])
         # d/dt (p x a) = pdot x a + p x adot
-        e0, e1, e2 = _cross(v_i[0], v_i[1], v_i[2], a[0], a[1], a[2])
+        e0, e1, e2 = _cross(vi0, vi1, vi2, a[0], a[1], a[2])
         f0, f1, f2 = _cross(pi[0], pi[1], pi[2], da0, da1, da2)
         Jw[0, i], Jw[1, i], Jw[2, i], Jw[3, i], Jw[4, i], Jw[5, i] = l0, l1, l2, a[0], a[1], a[2]
         dJw[0, i], dJw[1, i], dJw[2, i] = e0 + f0, e1 + f1, e2 + f2
         dJw[3, i], dJw[4, i], dJw[5, i] = da0, da1, da2
-        R[i] = Ri
-        p[i] = pi
-        w = w + a * qd[i]
-        vp = v_i
-        Rp = Ri
-        pp = pi
+        p[i, 0], p[i, 1], p[i, 2] = pi[0], pi[1], pi[2]
+        w0, w1, w2 = w0 + a[0] * qd[i], w1 + a[1] * qd[i], w2 + a[2] * qd[i]
+        v0, v1, v2 = vi0, vi1, vi2
+        pp0, pp1, pp2 = pi[0], pi[1], pi[2]
     return R, p, Jw, dJw
 
 
