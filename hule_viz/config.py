@@ -61,6 +61,8 @@ class PlantConfig:
             raise ParamError("vel_filter_hz", f"out of range [0, {0.5 / self.T:g}] Hz")
         if not (0 <= self.delay <= 100):
             raise ParamError("delay", f"{self.delay} out of range [0, 100] samples")
+        if not (0.0 < self.v_max <= 1000.0):  # also refuses NaN
+            raise ParamError("v_max", f"{self.v_max:g} rad/s out of range (0, 1000]")
 
 
 @dataclass(kw_only=True)

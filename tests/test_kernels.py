@@ -182,3 +182,38 @@ def test_a_deep_copied_plant_steps_its_own_data() -> None:
     np.testing.assert_array_equal(c.plant.q_true(), s.plant.q_true())
     c.plant.d.qpos[:] += 0.01  # writes to the copy do not reach the original
     assert not np.array_equal(c.plant.q_true(), s.plant.q_true())
+
+
+def test_limit_guard_sees_a_state_set_from_outside() -> None:
+    """qpos edited without a reset (a joint put past its stop): the next period simulates the
+    limit, as the always-on plant does."""
+    import mujoco
+
+    def run(guard: bool) -> np.ndarray:
+        s = Session(SessionConfig(scenario="free", controller="impedance"))
+        plant = s.plant
+        if not guard:
+            plant._set_limits(True)
+            plant._limit_guard = False
+        for _ in range(5):
+            plant.sample()
+            plant.advance(np.zeros(plant.n))
+        j = 6
+        plant.d.qpos[plant.robot.qpos_adr[j]] = plant.robot.q_max[j] + 0.01
+        mujoco.mj_forward(plant.m, plant.d)
+        tau = np.zeros(plant.n)
+        tau[j] = float(plant.robot.tau_max[j])
+        out = []
+        for _ in range(20):
+            plant.sample()
+            plant.advance(tau)
+            out.append(plant.q_true())
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(True), run(False))
+
+
+def test_advance_refuses_a_torque_of_the_wrong_shape() -> None:
+    s = Session(SessionConfig(scenario="free", controller="impedance"))
+    with pytest.raises(ValueError, match="shape"):
+        s.plant.advance(np.zeros(3))

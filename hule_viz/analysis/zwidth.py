@@ -508,9 +508,7 @@ class Searcher:
             ok = getattr(r, c)
             if ok is None:
                 continue
-            if (ok and b.hi is not None and k > b.hi) or (
-                not ok and b.lo is not None and k < b.lo
-            ):
+            if (ok and b.hi is not None and k > b.hi) or (not ok and b.lo is not None and k < b.lo):
                 out.append(k)
         return sorted(out)
 

@@ -3,7 +3,7 @@
 At 1 kHz the plant's own work (quantize 7 encoders, delay, difference, filter, read the grip
 force, saturate and check the torques, bound the speeds) is a dozen small numpy operations of
 1-2 us interpreter overhead each. These kernels do the same arithmetic in one call per stage;
-``tests/test_plant.py`` checks them against the plain numpy formulation.
+``tests/test_kernels.py`` checks them against the plain numpy formulation.
 """
 
 from __future__ import annotations

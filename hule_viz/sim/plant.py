@@ -145,12 +145,15 @@ class Plant:
         """Joint limits as MuJoCo constraints only where they can act (exact, ~25 % faster).
 
         MuJoCo's limit constraint is active only once a joint reaches its range (margin 0), but
-        the constraint pipeline costs ~1 us per physics step even with nothing active. Within
-        one control period a joint moves at most v_max T while it respects the speed bound
-        (which :meth:`advance` enforces), so while every limited joint is farther than
-        2 v_max T from its range the limits cannot engage during the next period and are
-        switched off; nearer, they are on. The trajectory is the same either way
-        (``tests/test_plant.py`` checks it to the last bit).
+        the constraint pipeline costs ~1 us per physics step even with nothing active. At the
+        start of each period (:meth:`advance`, so edits of the state from outside count too)
+        the limits are switched off if every limited joint is farther than 3 v_max T from its
+        range, else on. A joint starts the period at most v_max fast (the speed bound that
+        :meth:`advance` enforces at every period's end) and, unless the simulation is
+        diverging, its speed changes by less than 2 v_max within one period, so it moves less
+        than 3 v_max T: the limits cannot engage while they are off, and the trajectory is the
+        same either way (``tests/test_kernels.py`` checks it to the last bit, also while
+        driving a joint into its stop).
         """
         m = self.m
         lim = np.flatnonzero(m.jnt_limited.astype(bool) & (m.jnt_margin <= 0.0))
@@ -164,7 +167,7 @@ class Plant:
             and len(lim) == int(m.jnt_limited.sum())
             and not bool(np.any(m.tendon_limited))
         )
-        self.limit_band = 2.0 * self.cfg.v_max * self.cfg.T
+        self.limit_band = 3.0 * self.cfg.v_max * self.cfg.T
         """Distance to a joint's range [rad] ([m]) inside which its limit is simulated."""
         self._limits_on = True
 
@@ -224,17 +227,24 @@ class Plant:
         return Samples(self.d.time, q, qd, f_h)
 
     def advance(self, tau: np.ndarray) -> None:
-        """Hold ``tau`` [N m] (saturated at the actuator limits) for one period T.
+        """Hold ``tau`` (n,) [N m] (saturated at the actuator limits) for one period T.
+
+        A non-finite torque (NaN or +-inf) is a divergence, not saturated: clipping an infinite
+        command would hide a controller that blew up.
 
         Raises:
-            Divergence: NaN/Inf state, a new MuJoCo warning, or a joint speed past v_max.
+            ValueError: ``tau`` is not of shape (n,).
+            Divergence: a non-finite torque, a NaN/Inf state, a new MuJoCo warning, or a joint
+                speed past v_max.
         """
-        applied, finite = hold_torque(
-            np.asarray(tau, dtype=float), self._tau_max, self._ctrl, self._act_i
-        )
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.n,):
+            raise ValueError(f"tau must have shape ({self.n},), got {tau.shape}")
+        applied, finite = hold_torque(tau, self._tau_max, self._ctrl, self._act_i)
         if not finite:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
+        self._guard_limits()
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
         # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them
         # so the energy bookkeeping and the handle sensor see the present, not h ago
@@ -243,7 +253,7 @@ class Plant:
 
     def _check(self) -> None:
         d = self.d
-        vmax, dmin, w = state_bounds(
+        vmax, _, w = state_bounds(
             self._qvel, self._vadr_i, self._qpos,
             self._lim_qadr, self._lim_lo, self._lim_hi, self._warnings,
         )  # fmt: skip
@@ -262,8 +272,6 @@ class Plant:
             ]
             self._warn0 = w
             raise Divergence(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s")
-        if self._limit_guard:
-            self._set_limits(not dmin > self.limit_band)
 
     # ------------------------------------------------------------------ truth
     def ee_position(self) -> np.ndarray:
