@@ -388,7 +388,6 @@ class Searcher:
         self.brackets = {c: _Bracket() for c in CRITERIA}
         self._asked: dict[str, set[float]] = {c: set() for c in CRITERIA}
         """k_e each criterion asked for: only those narrow its bracket."""
-        self._applied: dict[str, set[float]] = {c: set() for c in CRITERIA}
 
     def activate(self, c: str, prediction: float | None) -> None:
         """Let criterion ``c`` start, at ``prediction`` [N/m] (None: ``k_start``, step x 2)."""
@@ -470,9 +469,7 @@ class Searcher:
                 self._apply(c, r)
 
     def _apply(self, c: str, r: TrialResult) -> None:
-        if r.k_e in self._applied[c]:
-            return
-        self._applied[c].add(r.k_e)
+        """Narrow criterion ``c``'s bracket with verdict ``r`` (idempotent)."""
         ok = getattr(r, c)
         b = self.brackets[c]
         expanding = b.lo is None or b.hi is None

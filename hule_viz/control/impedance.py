@@ -83,6 +83,12 @@ class ImpedanceController:
     def telemetry(self) -> dict[str, Any]:
         return self._last
 
+    def _task_acceleration(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        """a_x = xdd_d + M_d^-1 (K_d e + B_d e_dot + f_h + f_c) (6,) (numpy formulation)."""
+        e = np.concatenate([ref.x - meas.x, pin.log3(ref.R @ meas.R.T)])
+        f_ext = meas.f_h + meas.f_c
+        return ref.xdd + (self.K_d * e + self.B_d * (ref.xd - meas.xd) + f_ext) / self.M_d
+
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
         m, d = self.model, self.data
         q, qd = meas.q, meas.qd
@@ -92,31 +98,25 @@ class ImpedanceController:
             a = ref.qdd + w * w * (ref.q - q) + 2.0 * w * (ref.qd - qd)
             return pin.rnea(m, d, q, qd, a)
         J = meas.J
-        if n >= 6 and self.use_kernels:
-            # classical acceleration of the frame at qdd = 0 is Jdot qd
-            pin.forwardKinematics(m, d, q, qd, self._zero)
-            a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        if n < 6:
+            # fewer joints than task rows (the 1-DoF paddle): least squares
+            a_x = self._task_acceleration(meas, ref)
+            qdd = np.linalg.lstsq(J, a_x, rcond=None)[0]
+            self._last = {"a_x": a_x}
+            return pin.rnea(m, d, q, qd, qdd) - J.T @ meas.f_h
+        # classical acceleration of the frame at qdd = 0 is Jdot qd
+        pin.forwardKinematics(m, d, q, qd, self._zero)
+        a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED).vector
+        if self.use_kernels:
             qdd, JTf_h, a_x = _kernels.impedance_task(
                 J, meas.x, meas.R, meas.xd, ref.x, ref.R, ref.xd, ref.xdd, meas.f_h, meas.f_c,
-                self.K_d, self.B_d, self.M_d, a0.vector, q, qd, self.q_posture,
-                self.k_np, self.k_nd,
+                self.K_d, self.B_d, self.M_d, a0, q, qd, self.q_posture, self.k_np, self.k_nd,
             )  # fmt: skip
-            tau = pin.rnea(m, d, q, qd, qdd) - JTf_h
-            self._last = {"a_x": a_x}
-            return tau
-        e = np.concatenate([ref.x - meas.x, pin.log3(ref.R @ meas.R.T)])
-        e_dot = ref.xd - meas.xd
-        f_ext = meas.f_h + meas.f_c
-        a_x = ref.xdd + (self.K_d * e + self.B_d * e_dot + f_ext) / self.M_d
-        if n >= 6:
-            pin.forwardKinematics(m, d, q, qd, self._zero)
-            a0 = pin.getFrameClassicalAcceleration(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        else:
+            a_x = self._task_acceleration(meas, ref)
             u = self.k_np * (self.q_posture - q) - self.k_nd * qd
             # qdd = J+ (a_x - Jdot qd) + (I - J+ J) u with J+ = J^T (J J^T)^-1
-            qdd = J.T @ np.linalg.solve(J @ J.T, a_x - a0.vector - J @ u) + u
-        else:
-            # fewer joints than task rows (the 1-DoF paddle): least squares
-            qdd = np.linalg.lstsq(J, a_x, rcond=None)[0]
-        tau = pin.rnea(m, d, q, qd, qdd) - J.T @ meas.f_h
+            qdd = J.T @ np.linalg.solve(J @ J.T, a_x - a0 - J @ u) + u
+            JTf_h = J.T @ meas.f_h
         self._last = {"a_x": a_x}
-        return tau
+        return pin.rnea(m, d, q, qd, qdd) - JTf_h

@@ -435,7 +435,7 @@ class NaturalAdaptation:
             C_new, ok = _kernels.nal_taylor_step(C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA)
             if ok:  # the kernel also checked that C+ is finite
                 self._C = C_new
-                self._phi_cache = self._L_cache = None
+                self._invalidate()
                 return
         # B = (dt / (2 gamma)) C^T S C, so that L+ = C expm(2 B) C^T; S is linear in s
         S = ((s * (0.5 * dt * self._inv_gamma)[:, None]) @ _K_S).reshape(self._n, 4, 4)

@@ -188,63 +188,54 @@ class VdcController:
         return ref.xd + (self.K_d * e + (ref.f_d - f)) / self.B_d
 
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
-        if self.use_kernels:
-            return self._compute_kernels(meas, ref)
         q, qd = meas.q, meas.qd
-        # ---- required joint velocity (eq. 18 / regulation) and its filtered derivative
+        # ---- required joint velocity (eq. 18 / regulation)
         if ref.mode == "joint":
             qd_r = ref.qd + self.lambda_joint * (ref.q - q)
             self.X_r_dot = meas.J @ qd_r
-        else:
-            J = meas.J
-            X_r_dot = self.required_task_velocity(meas, ref)
-            solve = _kernels.solve_spd6 if self.use_kernels else np.linalg.solve
-            if self.k_null:
-                u = self.k_null * (self.robot.q_start - q)
-                # qd_r = J+ X_r' + (I - J+ J) u = u + J+ (X_r' - J u)
-                qd_r = u + J.T @ solve(J @ J.T, X_r_dot - J @ u)
-            else:
-                qd_r = J.T @ solve(J @ J.T, X_r_dot)  # eq. 18
-            self.X_r_dot = X_r_dot
-            f = -(meas.f_h + meas.f_c)
-            self.p_T7 = float((X_r_dot - meas.xd) @ (ref.f_d - f))  # eq. B.8 (VPF at T_7)
-        if self.qd_r_prev is None:
-            self.qd_r_prev = qd_r.copy()
-        self.qdd_r += self._beta * ((qd_r - self.qd_r_prev) / self.T - self.qdd_r)
-        self.qd_r_prev = qd_r
-        qdd_r = self.qdd_r
-        tau, s_B, s_a = self.torques(q, qd, qd_r, qdd_r, ref.f_d, meas.x)
-        # ---- adaptation (Lemma 1): one step of the NAL per control period
-        self.rb.step(s_B, self.T)
-        self.act.step(s_a, self.T)
-        self.int_eV += self.e_V * self.T
-        self.int_ea += self.e_a * self.T
-        return tau
-
-    def _compute_kernels(self, meas: Measurement, ref: Reference) -> np.ndarray:
-        """:meth:`compute` in two compiled calls (same arithmetic as the numpy path)."""
-        q, qd = meas.q, meas.qd
-        if ref.mode == "joint":
-            qd_r = ref.qd + self.lambda_joint * (ref.q - q)
-            self.X_r_dot = meas.J @ qd_r
-        else:
+        elif self.use_kernels:
             u = self.k_null * (self.robot.q_start - q) if self.k_null else self._zero_n
             qd_r, self.X_r_dot, self.p_T7 = _kernels.vdc_task_velocity(
                 meas.J, meas.x, meas.R, meas.xd, ref.x, ref.R, ref.xd, meas.f_h, meas.f_c,
                 ref.f_d, self.K_d, self.B_d, u,
             )  # fmt: skip
+        else:
+            qd_r = self._task_velocity_numpy(meas, ref)
         if self.qd_r_prev is None:
             self.qd_r_prev = qd_r.copy()
-        tau, self.e_V, self.e_a, s_B, s_a = _kernels.vdc_torques(
-            q, qd, qd_r, self.qd_r_prev, self.qdd_r, self._beta, self.T, self.rb.phi,
-            self.act.phi[:, 6], self.int_eV, self.int_ea, self.K_D, self.K_I, self.k_d,
-            self.k_I, ref.f_d, meas.x, G0, self._place_R, self._place_p, self._axes,
-        )  # fmt: skip
+        # ---- its filtered derivative, the torques (eq. 14) and the integrators
+        if self.use_kernels:
+            tau, self.e_V, self.e_a, s_B, s_a = _kernels.vdc_torques(
+                q, qd, qd_r, self.qd_r_prev, self.qdd_r, self._beta, self.T, self.rb.phi,
+                self.act.phi[:, 6], self.int_eV, self.int_ea, self.K_D, self.K_I, self.k_d,
+                self.k_I, ref.f_d, meas.x, G0, self._place_R, self._place_p, self._axes,
+            )  # fmt: skip
+        else:
+            self.qdd_r += self._beta * ((qd_r - self.qd_r_prev) / self.T - self.qdd_r)
+            tau, s_B, s_a = self.torques(q, qd, qd_r, self.qdd_r, ref.f_d, meas.x)
+            self.int_eV += self.e_V * self.T
+            self.int_ea += self.e_a * self.T
         self.qd_r_prev = qd_r
         # ---- adaptation (Lemma 1): one step of the NAL per control period
         self.rb.step(s_B, self.T)
         self.act.step(s_a, self.T)
         return tau
+
+    def _task_velocity_numpy(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        """qd_r of eq. 18 in task mode (numpy reference of ``vdc_task_velocity``); sets
+        X_r_dot and p_T7."""
+        J = meas.J
+        X_r_dot = self.required_task_velocity(meas, ref)
+        if self.k_null:
+            u = self.k_null * (self.robot.q_start - meas.q)
+            # qd_r = J+ X_r' + (I - J+ J) u = u + J+ (X_r' - J u)
+            qd_r = u + J.T @ np.linalg.solve(J @ J.T, X_r_dot - J @ u)
+        else:
+            qd_r = J.T @ np.linalg.solve(J @ J.T, X_r_dot)  # eq. 18
+        self.X_r_dot = X_r_dot
+        f = -(meas.f_h + meas.f_c)
+        self.p_T7 = float((X_r_dot - meas.xd) @ (ref.f_d - f))  # eq. B.8 (VPF at T_7)
+        return qd_r
 
     def torques(
         self,

@@ -12,7 +12,7 @@ import numpy as np
 
 from hule_viz._jit import njit
 
-__all__ = ["encoder_sample", "hold_torque", "state_bounds"]
+__all__ = ["encoder_sample", "hold_torque", "limit_distance", "state_bounds"]
 
 
 @njit(cache=True, fastmath=False)
@@ -79,28 +79,33 @@ def hold_torque(tau, tau_max, ctrl, act):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=False)
-def state_bounds(qvel, vadr, qpos, lim_qadr, lim_lo, lim_hi, warnings):  # type: ignore[no-untyped-def]
+def state_bounds(qvel, vadr, qpos, warnings):  # type: ignore[no-untyped-def]
     """After a period: (max |qd| of the robot joints [rad/s] (inf if any velocity or position
-    is not finite), smallest distance of a limited joint to its range [rad] ([m]),
-    total MuJoCo warning count)."""
+    is not finite), total MuJoCo warning count)."""
     for i in range(qvel.shape[0]):
         if not np.isfinite(qvel[i]):
-            return np.inf, -np.inf, 0
+            return np.inf, 0
     for i in range(qpos.shape[0]):
         if not np.isfinite(qpos[i]):
-            return np.inf, -np.inf, 0
+            return np.inf, 0
     vmax = 0.0
     for i in range(vadr.shape[0]):
         a = abs(qvel[vadr[i]])
         if a > vmax:
             vmax = a
+    w = 0
+    for i in range(warnings.shape[0]):
+        w += warnings[i]
+    return vmax, w
+
+
+@njit(cache=True, fastmath=False)
+def limit_distance(qpos, lim_qadr, lim_lo, lim_hi):  # type: ignore[no-untyped-def]
+    """Smallest distance of a limited joint to its range [rad] ([m]); inf if none."""
     dmin = np.inf
     for j in range(lim_qadr.shape[0]):
         q = qpos[lim_qadr[j]]
         dist = min(q - lim_lo[j], lim_hi[j] - q)
         if dist < dmin:
             dmin = dist
-    w = 0
-    for i in range(warnings.shape[0]):
-        w += warnings[i]
-    return vmax, dmin, w
+    return dmin

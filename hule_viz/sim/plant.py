@@ -24,7 +24,7 @@ import numpy as np
 
 from hule_viz.config import PlantConfig
 from hule_viz.model import RobotModel
-from hule_viz.sim._kernels import encoder_sample, hold_torque, state_bounds
+from hule_viz.sim._kernels import encoder_sample, hold_torque, limit_distance, state_bounds
 
 __all__ = ["Divergence", "Plant", "Samples"]
 
@@ -65,9 +65,10 @@ class Plant:
         self.d = mujoco.MjData(self.m)
         n = robot.n
         self.n = n
-        self._qadr = robot.qpos_adr
-        self._vadr = robot.dof_adr
-        self._act = robot.actuator_ids
+        # int64 and contiguous: handed to the kernels as they are
+        self._qadr = np.ascontiguousarray(robot.qpos_adr, dtype=np.int64)
+        self._vadr = np.ascontiguousarray(robot.dof_adr, dtype=np.int64)
+        self._act = np.ascontiguousarray(robot.actuator_ids, dtype=np.int64)
         hinge = self.m.jnt_type[self.m.dof_jntid[robot.dof_adr]] == mujoco.mjtJoint.mjJNT_HINGE
         if cfg.counts_per_rev > 0:
             self._res = np.where(hinge, 2.0 * np.pi / cfg.counts_per_rev, LINEAR_RESOLUTION)
@@ -82,9 +83,6 @@ class Plant:
         self._K_grip = float(self.m.tendon_stiffness[robot.grip_tendon_id]) if self._has_hand else 0
         self._hand_site = robot.hand_site_id if self._has_hand else -1
         self._bind_views()
-        self._qadr_i = np.ascontiguousarray(self._qadr, dtype=np.int64)
-        self._vadr_i = np.ascontiguousarray(self._vadr, dtype=np.int64)
-        self._act_i = np.ascontiguousarray(self._act, dtype=np.int64)
         self._tau_max = np.ascontiguousarray(robot.tau_max, dtype=float)
         self._init_limit_guard()
         self.tau_applied = np.zeros(n)
@@ -132,8 +130,6 @@ class Plant:
         self.tau_applied = np.zeros(self.n)
         self.d.ctrl[:] = 0.0
         self._warn0 = int(self.d.warning.number.sum())
-        self._set_limits(True)
-        self._guard_limits()
 
     def _place_hand_on_handle(self) -> None:
         ee = self.d.site_xpos[self.robot.ee_site_id]
@@ -182,15 +178,12 @@ class Plant:
 
     def _guard_limits(self) -> None:
         if self._limit_guard:
-            _, dmin, _ = state_bounds(
-                self._qvel, self._vadr_i, self._qpos,
-                self._lim_qadr, self._lim_lo, self._lim_hi, self._warnings,
-            )  # fmt: skip
+            dmin = limit_distance(self._qpos, self._lim_qadr, self._lim_lo, self._lim_hi)
             self._set_limits(not dmin > self.limit_band)
 
     @property
     def limits_simulated(self) -> bool:
-        """Whether MuJoCo's joint-limit constraints are on for the coming period."""
+        """Whether MuJoCo's joint-limit constraints were on during the last period."""
         return self._limits_on
 
     def set_push(self, force_world: np.ndarray) -> None:
@@ -220,7 +213,7 @@ class Plant:
     def sample(self) -> Samples:
         """Read the sensors at the current instant (encoders, differences, handle sensor)."""
         q, qd, f_h, self._head = encoder_sample(
-            self._qpos, self._qadr_i, self._res, self._ring, self._head, self._q_prev,
+            self._qpos, self._qadr, self._res, self._ring, self._head, self._q_prev,
             self._qd_f, self._alpha, self.cfg.T, self._site_xpos, self._hand_site,
             self.robot.ee_site_id, self._K_grip,
         )  # fmt: skip
@@ -240,7 +233,7 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise ValueError(f"tau must have shape ({self.n},), got {tau.shape}")
-        applied, finite = hold_torque(tau, self._tau_max, self._ctrl, self._act_i)
+        applied, finite = hold_torque(tau, self._tau_max, self._ctrl, self._act)
         if not finite:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
@@ -253,10 +246,7 @@ class Plant:
 
     def _check(self) -> None:
         d = self.d
-        vmax, _, w = state_bounds(
-            self._qvel, self._vadr_i, self._qpos,
-            self._lim_qadr, self._lim_lo, self._lim_hi, self._warnings,
-        )  # fmt: skip
+        vmax, w = state_bounds(self._qvel, self._vadr, self._qpos, self._warnings)
         if not vmax <= self.cfg.v_max:
             if vmax == np.inf:
                 raise Divergence(f"non-finite state at t = {d.time:.4f} s")
