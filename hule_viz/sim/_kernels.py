@@ -17,6 +17,8 @@ __all__ = [
     "encoder_sample",
     "hold_torque",
     "limit_distance",
+    "handle_acceleration",
+    "noisy_sensor_chain",
     "sensor_chain",
     "state_bounds",
     "stribeck_levels",
@@ -138,6 +140,29 @@ def sensor_chain(x, y_f, beta, ring, head):  # type: ignore[no-untyped-def]
     else:
         out = y_f.copy()
     return out, head
+
+
+@njit(cache=True, fastmath=False)
+def noisy_sensor_chain(x, y_f, beta, ring, head, noise, k, sigma):  # type: ignore[no-untyped-def]
+    """:func:`sensor_chain`, then ``sigma`` times row ``k`` of the pre-drawn standard normal
+    block ``noise`` (m, 3) added to the delivered force (the first three components) [N]."""
+    out, head = sensor_chain(x, y_f, beta, ring, head)
+    if sigma > 0.0:
+        for i in range(3):
+            out[i] += sigma * noise[k, i]
+    return out, head
+
+
+@njit(cache=True, fastmath=False)
+def handle_acceleration(site_xpos, site, x_h, v_end, acc, h, T):  # type: ignore[no-untyped-def]
+    """The handle accelerometer's true reading (docs/device.md), in place: the handle's speed
+    over the last physics step v = (x(t) - x(t - h)) / h [m/s] from the site position now and
+    ``x_h`` (at t - h), and the mean acceleration over the period (v - v_end) / T [m/s^2] into
+    ``acc`` (which may be ``x_h`` itself); ``v_end`` becomes v."""
+    for i in range(3):
+        v = (site_xpos[site, i] - x_h[i]) / h
+        acc[i] = (v - v_end[i]) / T
+        v_end[i] = v
 
 
 @njit(cache=True, fastmath=False)

@@ -33,9 +33,10 @@ from hule_viz.plant_config import PlantConfig
 from hule_viz.sim._kernels import (
     drive_torque,
     encoder_sample,
+    handle_acceleration,
     hold_torque,
     limit_distance,
-    sensor_chain,
+    noisy_sensor_chain,
     state_bounds,
     stribeck_levels,
 )
@@ -299,15 +300,15 @@ class Plant:
 
     def _force_sensor(self, f_h: np.ndarray) -> np.ndarray:
         """Low-pass, delay and seeded Gaussian noise of the handle force sensor [N]."""
-        cfg = self.cfg
-        out, self._fs_head = sensor_chain(
-            f_h, self._fs_state, self._fs_beta, self._fs_ring, self._fs_head
-        )
-        if cfg.fs_noise > 0.0:
-            if self._fs_k >= len(self._fs_noise):
-                self._fs_noise = self._fs_rng.standard_normal((_NOISE_BLOCK, 3))
-                self._fs_k = 0
-            out[:3] += cfg.fs_noise * self._fs_noise[self._fs_k]
+        sigma = self.cfg.fs_noise
+        if sigma > 0.0 and self._fs_k >= len(self._fs_noise):
+            self._fs_noise = self._fs_rng.standard_normal((_NOISE_BLOCK, 3))
+            self._fs_k = 0
+        out, self._fs_head = noisy_sensor_chain(
+            f_h, self._fs_state, self._fs_beta, self._fs_ring, self._fs_head,
+            self._fs_noise, self._fs_k, sigma,
+        )  # fmt: skip
+        if sigma > 0.0:
             self._fs_k += 1
         return out
 
@@ -340,15 +341,14 @@ class Plant:
             stribeck_levels(self._qvel, self._motor_vadr, self._f_c, self._f_s,
                             self.cfg.v_stribeck, self._frictionloss)  # fmt: skip
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
-        if self._accel:
-            x_h = self._site_xpos[self._ee_site].copy()  # at t - h (see below)
+        if self._accel:  # _acc holds the handle at t - h (see below) until the kernel's update
+            self._acc[:] = self._site_xpos[self._ee_site]
         # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them
         # so the energy bookkeeping and the handle sensor see the present, not h ago
         mujoco.mj_kinematics(self.m, self.d)
         if self._accel:
-            v_end = (self._site_xpos[self._ee_site] - x_h) / self.m.opt.timestep
-            self._acc = (v_end - self._v_end) / self.cfg.T
-            self._v_end = v_end
+            handle_acceleration(self._site_xpos, self._ee_site, self._acc, self._v_end,
+                                self._acc, self.m.opt.timestep, self.cfg.T)  # fmt: skip
         self._check()
 
     def _check(self) -> None:
