@@ -15,9 +15,9 @@ from hule_viz._jit import njit
 __all__ = [
     "drive_torque",
     "encoder_sample",
+    "handle_acceleration",
     "hold_torque",
     "limit_distance",
-    "handle_acceleration",
     "noisy_sensor_chain",
     "sensor_chain",
     "state_bounds",
