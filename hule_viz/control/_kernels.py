@@ -20,6 +20,7 @@ from hule_viz.control._kernels_linalg import (
 
 __all__ = [
     "AVAILABLE",
+    "KIN_COLS",
     "chain_kinematics",
     "impedance_task",
     "log3",
@@ -29,9 +30,12 @@ __all__ = [
     "phi_from_factor",
     "solve_spd6",
     "vdc_forces",
+    "vdc_forces_cut",
     "vdc_step",
+    "vdc_step_cut",
     "vdc_task_velocity",
     "vdc_torques",
+    "vdc_torques_cut",
 ]
 
 
@@ -50,6 +54,22 @@ def vdc_forces(  # type: ignore[no-untyped-def]
     R (n, 3, 3) R_WB and p (n, 3) of each joint frame {B_i}; phi (n, 10) estimates; g0 the
     world anti-gravity vector. Same conventions as :mod:`hule_viz.control.regressor`.
     """
+    return vdc_forces_cut(
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, np.empty((0, 6))
+    )
+
+
+@njit(cache=True, fastmath=False)
+def vdc_forces_cut(  # type: ignore[no-untyped-def]
+    Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, F_r
+):
+    """:func:`vdc_forces` that also keeps the required cut wrenches (unless ``F_r`` has no
+    rows): F_r (n, 6) is filled with ^{B_i}F_r of eq. 8-10 in world coordinates about the
+    origin (linear first), F_r[i] the wrench at the cut driving link i (links i..n and the tip
+    wrench f_d), the numbers the virtual power flows of Appendix B are made of
+    (:mod:`hule_viz.control._kernels_vpf`).
+    """
+    keep = F_r.shape[0] > 0
     n = qd.shape[0]
     e_V = np.zeros((n, 6))
     s_B = np.zeros((n, 10))
@@ -148,6 +168,9 @@ def vdc_forces(  # type: ignore[no-untyped-def]
         for k in range(6):
             cut[k] += Fw[i, k]
             acc += Jw[k, i] * cut[k]
+        if keep:
+            for k in range(6):
+                F_r[i, k] = cut[k]
         tau[i] = acc
     return tau, e_V, s_B
 
@@ -299,13 +322,63 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
     return R, p, Jw, dJw
 
 
+KIN_COLS = 33
+"""Columns of the per-step buffer ``kin`` (n, 33), one row per link i: R_WB (9, row-major),
+p (3), the world Jacobian column J_i (6), its derivative (6), the required cut wrench
+^{B_i}F_r (6, world about the origin), qd_i, qd_r,i, tau_i."""
+
+
+@njit(cache=True, fastmath=False)
+def _keep(R, p, Jw, dJw, qd, qd_r, kin):  # type: ignore[no-untyped-def]
+    n = qd.shape[0]
+    for i in range(n):
+        for a in range(3):
+            for b in range(3):
+                kin[i, 3 * a + b] = R[i, a, b]
+            kin[i, 9 + a] = p[i, a]
+        for k in range(6):
+            kin[i, 12 + k] = Jw[k, i]
+            kin[i, 18 + k] = dJw[k, i]
+        kin[i, 30] = qd[i]
+        kin[i, 31] = qd_r[i]
+
+
 @njit(cache=True, fastmath=False)
 def vdc_step(  # type: ignore[no-untyped-def]
     q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes
 ):
     """chain_kinematics + vdc_forces in one compiled call: (tau_a_r, e_V, s_B)."""
+    return vdc_step_cut(
+        q,
+        qd,
+        qd_r,
+        qdd_r,
+        phi,
+        int_eV,
+        K_D,
+        K_I,
+        f_d,
+        x_ee,
+        g0,
+        place_R,
+        place_p,
+        axes,
+        np.empty((0, KIN_COLS)),
+    )
+
+
+@njit(cache=True, fastmath=False)
+def vdc_step_cut(  # type: ignore[no-untyped-def]
+    q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin
+):
+    """:func:`vdc_step` that also fills ``kin`` (:data:`KIN_COLS`; all but tau) unless it has
+    no rows."""
     R, p, Jw, dJw = chain_kinematics(q, qd, place_R, place_p, axes)
-    return vdc_forces(Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0)
+    if kin.shape[0] > 0:
+        _keep(R, p, Jw, dJw, qd, qd_r, kin)
+    return vdc_forces_cut(
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30]
+    )
 
 
 @njit(cache=True, fastmath=False)
@@ -341,11 +414,26 @@ def vdc_torques(  # type: ignore[no-untyped-def]
     s_a = W_a e_a with W_a picking I_zz. Returns (tau (n,), e_V (n, 6), e_a (n,), s_B (n, 10),
     s_a (n, 10)).
     """
+    return vdc_torques_cut(
+        q, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
+        K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes, np.empty((0, KIN_COLS)),
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=False)
+def vdc_torques_cut(  # type: ignore[no-untyped-def]
+    q, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
+    K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes, kin,
+):  # fmt: skip
+    """:func:`vdc_torques` that also fills the step's buffer ``kin`` (:data:`KIN_COLS`) unless
+    it has no rows: the chain kinematics and the required cut wrenches the torques were
+    computed from (the virtual power flows of Appendix B are made of these numbers)."""
     n = q.shape[0]
+    keep = kin.shape[0] > 0
     for i in range(n):
         qdd_r[i] += beta * ((qd_r[i] - qd_r_prev[i]) / T - qdd_r[i])
-    tau_a_r, e_V, s_B = vdc_step(
-        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes
+    tau_a_r, e_V, s_B = vdc_step_cut(
+        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin
     )
     tau = np.empty(n)
     e_a = np.empty(n)
@@ -354,6 +442,8 @@ def vdc_torques(  # type: ignore[no-untyped-def]
         e = qd_r[i] - qd[i]
         e_a[i] = e
         tau[i] = (I_m_hat[i] * qdd_r[i] + k_d * e + k_I * int_ea[i]) + tau_a_r[i]
+        if keep:
+            kin[i, 32] = tau[i]
         s_a[i, 6] = qdd_r[i] * e
         int_ea[i] += e * T
         for k in range(6):

@@ -2,8 +2,8 @@
 
 Two parts, both used by :class:`hule_viz.control.vdc.VdcController`:
 
-1. ``vdc_torques_cut`` / ``vdc_step_cut``: :func:`hule_viz.control._kernels.vdc_torques` and
-   ``vdc_step`` operation for operation (the same torques, bit for bit), that also hand back
+1. ``vdc_torques_cut`` / ``vdc_step_cut`` (defined in :mod:`hule_viz.control._kernels`, the
+   one implementation behind ``vdc_torques`` and ``vdc_step``), that also hand back
    the chain kinematics and the REQUIRED cut wrenches ^{B_i}F_r (eq. 8-10) the torques were
    computed from, in preallocated arrays. The flows are then made of the controller's own
    numbers, not of a second computation.
@@ -35,7 +35,13 @@ import math
 import numpy as np
 
 from hule_viz._jit import njit
-from hule_viz.control._kernels import _cross, chain_kinematics
+from hule_viz.control._kernels import (
+    KIN_COLS,
+    _cross,
+    vdc_forces_cut,
+    vdc_step_cut,
+    vdc_torques_cut,
+)
 
 __all__ = [
     "BODY_COLS",
@@ -51,184 +57,9 @@ __all__ = [
 _G0 = (0.0, 0.0, 9.81)  # the anti-gravity vector [m/s^2] (regressor.G0)
 
 
-@njit(cache=True, fastmath=False)
-def vdc_forces_cut(  # type: ignore[no-untyped-def]
-    Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, F_r
-):
-    """:func:`hule_viz.control._kernels.vdc_forces`, operation for operation, that also keeps
-    the required cut wrenches: F_r (n, 6) is filled with ^{B_i}F_r of eq. 8-10 in world
-    coordinates about the origin (linear first), F_r[i] the wrench at the cut driving link i
-    (links i..n and the tip wrench f_d). Returns (kappa^T ^{B_i}F_r (n,), e_V (n, 6),
-    s_B (n, 10)), bit for bit those of ``vdc_forces`` (tests/test_telemetry.py).
-    """
-    n = qd.shape[0]
-    e_V = np.zeros((n, 6))
-    s_B = np.zeros((n, 10))
-    Fw = np.zeros((n, 6))
-    V = np.zeros(6)
-    Vr = np.zeros(6)
-    dVr = np.zeros(6)
-    W = np.zeros((6, 10))
-    b = np.empty((3, 6))  # rows: V, V_r, dV_r in body coordinates (all rewritten per link)
-    for i in range(n):
-        for k in range(6):
-            V[k] += Jw[k, i] * qd[i]
-            Vr[k] += Jw[k, i] * qd_r[i]
-            dVr[k] += Jw[k, i] * qdd_r[i] + dJw[k, i] * qd_r[i]
-        # world (about the origin) -> body: v_B = R^T (v + w x p), w_B = R^T w
-        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
-        for r, src in enumerate((V, Vr, dVr)):
-            c0, c1, c2 = _cross(src[3], src[4], src[5], px, py, pz)
-            lv0, lv1, lv2 = src[0] + c0, src[1] + c1, src[2] + c2
-            for a in range(3):
-                b[r, a] = R[i, 0, a] * lv0 + R[i, 1, a] * lv1 + R[i, 2, a] * lv2
-                b[r, 3 + a] = R[i, 0, a] * src[3] + R[i, 1, a] * src[4] + R[i, 2, a] * src[5]
-        v0, v1, v2, w0, w1, w2 = b[0, 0], b[0, 1], b[0, 2], b[0, 3], b[0, 4], b[0, 5]
-        u0, u1, u2, z0, z1, z2 = b[1, 0], b[1, 1], b[1, 2], b[1, 3], b[1, 4], b[1, 5]
-        # d/dt of the body components along the actual motion: dV_r -= V x V_r (motion cross)
-        c0, c1, c2 = _cross(w0, w1, w2, u0, u1, u2)
-        d0, d1, d2 = _cross(v0, v1, v2, z0, z1, z2)
-        e0, e1, e2 = _cross(w0, w1, w2, z0, z1, z2)
-        av0, av1, av2 = b[2, 0] - c0 - d0, b[2, 1] - c1 - d1, b[2, 2] - c2 - d2
-        aw0, aw1, aw2 = b[2, 3] - e0, b[2, 4] - e1, b[2, 5] - e2
-        # gravity in the body frame g = R^T g0
-        g_0 = R[i, 0, 0] * g0[0] + R[i, 1, 0] * g0[1] + R[i, 2, 0] * g0[2]
-        g_1 = R[i, 0, 1] * g0[0] + R[i, 1, 1] * g0[1] + R[i, 2, 1] * g0[2]
-        g_2 = R[i, 0, 2] * g0[0] + R[i, 1, 2] * g0[1] + R[i, 2, 2] * g0[2]
-        # regressor (eq. 12): alpha = a_v + w x v_r + g, beta = a_w + w x w_r
-        c0, c1, c2 = _cross(w0, w1, w2, u0, u1, u2)
-        al0, al1, al2 = av0 + c0 + g_0, av1 + c1 + g_1, av2 + c2 + g_2
-        be0, be1, be2 = aw0 + e0, aw1 + e1, aw2 + e2
-        W[:, :] = 0.0
-        W[0, 0], W[1, 0], W[2, 0] = al0, al1, al2
-        # force rows, h: S(a_w) + S(w) S(w_r); S(w)S(w_r) = w_r w^T - (w . w_r) E3
-        wz = w0 * z0 + w1 * z1 + w2 * z2
-        W[0, 1], W[0, 2], W[0, 3] = z0 * w0 - wz, -aw2 + z0 * w1, aw1 + z0 * w2
-        W[1, 1], W[1, 2], W[1, 3] = aw2 + z1 * w0, z1 * w1 - wz, -aw0 + z1 * w2
-        W[2, 1], W[2, 2], W[2, 3] = -aw1 + z2 * w0, aw0 + z2 * w1, z2 * w2 - wz
-        # moment rows, h: -S(alpha)
-        W[3, 2], W[3, 3] = al2, -al1
-        W[4, 1], W[4, 3] = -al2, al0
-        W[5, 1], W[5, 2] = al1, -al0
-        # moment rows, I: Y(beta) + S(w) Y(w_r), I x = Y(x) [xx, yy, zz, xy, yz, xz]
-        # Y(x) = [[x0, 0, 0, x1, 0, x2], [0, x1, 0, x0, x2, 0], [0, 0, x2, 0, x1, x0]]
-        Y0 = (z0, 0.0, 0.0, z1, 0.0, z2)
-        Y1 = (0.0, z1, 0.0, z0, z2, 0.0)
-        Y2 = (0.0, 0.0, z2, 0.0, z1, z0)
-        for c in range(6):
-            s0, s1, s2 = _cross(w0, w1, w2, Y0[c], Y1[c], Y2[c])
-            W[3, 4 + c] = s0
-            W[4, 4 + c] = s1
-            W[5, 4 + c] = s2
-        W[3, 4] += be0
-        W[3, 7] += be1
-        W[3, 9] += be2
-        W[4, 5] += be1
-        W[4, 7] += be0
-        W[4, 8] += be2
-        W[5, 6] += be2
-        W[5, 8] += be1
-        W[5, 9] += be0
-        ev = (u0 - v0, u1 - v1, u2 - v2, z0 - w0, z1 - w1, z2 - w2)
-        F = np.zeros(6)
-        for r in range(6):
-            acc = 0.0
-            for c in range(10):
-                acc += W[r, c] * phi[i, c]
-            e_V[i, r] = ev[r]
-            F[r] = acc + K_D * ev[r] + K_I * int_eV[i, r]
-        for c in range(10):
-            acc = 0.0
-            for r in range(6):
-                acc += W[r, c] * ev[r]
-            s_B[i, c] = acc
-        # body wrench -> world about the origin: f_w = R f, m_w = R m + p x f_w
-        for a in range(3):
-            Fw[i, a] = R[i, a, 0] * F[0] + R[i, a, 1] * F[1] + R[i, a, 2] * F[2]
-            Fw[i, 3 + a] = R[i, a, 0] * F[3] + R[i, a, 1] * F[4] + R[i, a, 2] * F[5]
-        c0, c1, c2 = _cross(px, py, pz, Fw[i, 0], Fw[i, 1], Fw[i, 2])
-        Fw[i, 3] += c0
-        Fw[i, 4] += c1
-        Fw[i, 5] += c2
-    # tip wrench ^{T7}F_r = f_d at the end effector, then the cut wrenches tip to base
-    c0, c1, c2 = _cross(x_ee[0], x_ee[1], x_ee[2], f_d[0], f_d[1], f_d[2])
-    cut = np.array([f_d[0], f_d[1], f_d[2], f_d[3] + c0, f_d[4] + c1, f_d[5] + c2])
-    tau = np.zeros(n)
-    for i in range(n - 1, -1, -1):
-        acc = 0.0
-        for k in range(6):
-            cut[k] += Fw[i, k]
-            F_r[i, k] = cut[k]
-            acc += Jw[k, i] * cut[k]
-        tau[i] = acc
-    return tau, e_V, s_B
-
-
-KIN_COLS = 33
-"""Columns of the per-step buffer ``kin`` (n, 33), one row per link i: R_WB (9, row-major),
-p (3), the world Jacobian column J_i (6), its derivative (6), the required cut wrench
-^{B_i}F_r (6, world about the origin), qd_i, qd_r,i, tau_i."""
 BODY_COLS = 14
 """Columns of ``body`` (n, 14), the true links: rotor inertia I_m [kg m^2], mass [kg], centre
 of mass (3) [m] and rotational inertia about it (9, row-major) [kg m^2], in the body frame."""
-
-
-@njit(cache=True, fastmath=False)
-def _keep(R, p, Jw, dJw, qd, qd_r, kin):  # type: ignore[no-untyped-def]
-    n = qd.shape[0]
-    for i in range(n):
-        for a in range(3):
-            for b in range(3):
-                kin[i, 3 * a + b] = R[i, a, b]
-            kin[i, 9 + a] = p[i, a]
-        for k in range(6):
-            kin[i, 12 + k] = Jw[k, i]
-            kin[i, 18 + k] = dJw[k, i]
-        kin[i, 30] = qd[i]
-        kin[i, 31] = qd_r[i]
-
-
-@njit(cache=True, fastmath=False)
-def vdc_step_cut(  # type: ignore[no-untyped-def]
-    q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin
-):
-    """``_kernels.vdc_step`` that also fills ``kin`` (:data:`KIN_COLS`; all but tau)."""
-    R, p, Jw, dJw = chain_kinematics(q, qd, place_R, place_p, axes)
-    _keep(R, p, Jw, dJw, qd, qd_r, kin)
-    return vdc_forces_cut(
-        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30]
-    )
-
-
-@njit(cache=True, fastmath=False)
-def vdc_torques_cut(  # type: ignore[no-untyped-def]
-    q, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
-    K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes, kin,
-):  # fmt: skip
-    """``_kernels.vdc_torques`` (the same arithmetic in the same order) that also fills the
-    step's buffer ``kin`` (:data:`KIN_COLS`).
-
-    Returns (tau (n,), e_V (n, 6), e_a (n,), s_B (n, 10), s_a (n, 10)).
-    """
-    n = q.shape[0]
-    for i in range(n):
-        qdd_r[i] += beta * ((qd_r[i] - qd_r_prev[i]) / T - qdd_r[i])
-    tau_a_r, e_V, s_B = vdc_step_cut(
-        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin
-    )
-    tau = np.empty(n)
-    e_a = np.empty(n)
-    s_a = np.zeros((n, 10))
-    for i in range(n):
-        e = qd_r[i] - qd[i]
-        e_a[i] = e
-        tau[i] = (I_m_hat[i] * qdd_r[i] + k_d * e + k_I * int_ea[i]) + tau_a_r[i]
-        kin[i, 32] = tau[i]
-        s_a[i, 6] = qdd_r[i] * e
-        int_ea[i] += e * T
-        for k in range(6):
-            int_eV[i, k] += e_V[i, k] * T
-    return tau, e_V, e_a, s_B, s_a
 
 
 @njit(cache=True, fastmath=False)
