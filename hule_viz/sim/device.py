@@ -20,11 +20,6 @@ hand-kept model file), so everything runs inside MuJoCo's C step
   a frictionloss of any level only opposes motion, so the schedule stays passive and does not
   chatter (a smooth-sign Stribeck force would need a stiff tanh and a finer step; LuGre an
   extra state per joint).
-- Solver: with dry friction the constraint set is the frictionloss rows (a box on each
-  motor-side dof's friction force) and the joint limits, a handful of rows; MuJoCo's PGS solves
-  that dual problem in ~3 sweeps per physics step, to the same tolerance as the default Newton
-  solver (their trajectories differ by as much as Newton's at tolerance 1e-8 and 1e-10) and
-  ~30 % cheaper on the able plant (``benchmarks/step.py``), so a model with friction uses PGS.
 - Cuff / soft tissue k_cuff [N/m], c_cuff [N s/m]: each strapped arm segment (upper arm,
   forearm) gets three slide joints along its cuff's axes with joint stiffness and damping,
   the spring reference preloaded so the segment's weight is carried at the start pose.
@@ -167,8 +162,6 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
     for key in list(spec.keys):  # keyframes no longer match nq; the plant maps qpos itself
         spec.delete(key)
     m = spec.compile()
-    if np.any(m.dof_frictionloss > 0.0):
-        m.opt.solver = mujoco.mjtSolver.mjSOL_PGS  # see the module docstring, "Solver"
     _set_hand(m, robot, cfg, rebuilt=True)
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in names]
     link_q = m.jnt_qposadr[jid].astype(np.int64)
