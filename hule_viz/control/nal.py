@@ -439,8 +439,9 @@ class NaturalAdaptation:
                 self._invalidate()
                 return
         # B = (dt / (2 gamma)) C^T S C, so that L+ = C expm(2 B) C^T; S is linear in s
-        S = ((s * (0.5 * dt * self._inv_gamma)[:, None]) @ _K_S).reshape(self._n, 4, 4)
-        B = np.swapaxes(C, -1, -2) @ S @ C
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported just below
+            S = ((s * (0.5 * dt * self._inv_gamma)[:, None]) @ _K_S).reshape(self._n, 4, 4)
+            B = np.swapaxes(C, -1, -2) @ S @ C
         theta = math.sqrt(float(np.vdot(B, B)))  # >= spectral norm of every B_i
         if not math.isfinite(theta):
             raise AdaptationDiverged(
