@@ -146,10 +146,19 @@ def plot_contact(session: Session, path: Path | str) -> Path:
           "mass": f"m_d = {env.m_d:g} kg", "tdpa": "TDPA"}[env.element]  # fmt: skip
     a1.set_title(
         f"k_e = {env.k_e:g} N/m, {el}, t_f = {session.cfg.t_f:g} s ({session.cfg.controller}): "
-        f"passive {s['passive']}, stable {s['stable']}",
+        f"{_verdict(s)}",
         fontsize=9,
     )
     return _save(fig, Path(path))
+
+
+def _verdict(s: dict[str, Any]) -> str:
+    """A run's verdicts for a title: a diverged run is neither passive nor stable by rule."""
+    if s.get("diverged"):
+        return "diverged (neither passive nor stable)"
+    yes = {True: "yes", False: "no"}
+    passive, stable = yes.get(s["passive"], s["passive"]), yes.get(s["stable"], s["stable"])
+    return f"passive {passive}, stable {stable}"
 
 
 def plot_contact_compare(runs: Sequence[tuple[str, Session]], path: Path | str) -> Path:
@@ -163,7 +172,7 @@ def plot_contact_compare(runs: Sequence[tuple[str, Session]], path: Path | str) 
         if touch.size:
             t_lo = min(t_lo, float(t[touch[0]]) - 0.3)
         s = session.summary()
-        lab = f"{label} (passive {s['passive']}, stable {s['stable']})"
+        lab = f"{label} ({_verdict(s)})"
         a1.plot(t, tr["f_c"], color=f"C{i}", lw=0.8, alpha=0.7, label=lab)
         a2.plot(t, 1e3 * tr["E_c"], color=f"C{i}", lw=1.0, label=lab)
     if np.isfinite(t_lo):
