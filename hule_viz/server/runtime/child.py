@@ -74,6 +74,8 @@ def child_main(loop: RuntimeLoop, cmd_rx: Any, res_tx: Any, parent_ends: list[An
         conn.close()
     loop.stop_event.clear()
     loop.sink = PipeSink(res_tx, loop.stop_event)
+    for ring in (loop.rows, loop.late):
+        ring.prefault()  # before the first tick: no page faults in the loop's first lap
 
     def bridge() -> None:
         while True:

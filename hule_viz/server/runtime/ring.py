@@ -3,6 +3,14 @@
 The live loop writes one trace row (and one lateness sample) per control tick; the page, the API
 and the recorder read windows of them. The ring lives in anonymous shared memory, so a loop
 forked into a child process writes the pages the parent reads, without a copy through a pipe.
+
+Its memory is committed when it is made, not as the loop first fills it: every page is written
+once at construction, and a process forked afterwards maps them all with :meth:`Ring.prefault`
+(a fork does not copy the page tables of a shared mapping). Otherwise the loop takes a page
+fault every ten rows or so of a trace ring (a 4 KiB page holds ten 52-column rows) during its
+first lap (about 65 s at 1 kHz, docs/page.md), and the memory of the server grows by the size
+of its rings during its first minute: 27 MiB for the live trace ring, once in each process
+that maps it.
 """
 
 from __future__ import annotations
@@ -33,6 +41,22 @@ class Ring:
         self._ctr = np.ndarray((2,), np.int64, self._mem, 0)  # n, start
         self.buf = np.ndarray((capacity, width), np.float64, self._mem, 16)
         """The rows, (cap, width); row ``i`` of the stream is ``buf[i % cap]``."""
+        pages = np.ndarray((len(self._mem),), np.uint8, self._mem)
+        pages[:: mmap.PAGESIZE] = 0  # commit every page now (they are zero already)
+
+    @property
+    def nbytes(self) -> int:
+        """Size of the shared memory [bytes]."""
+        return len(self._mem)
+
+    def prefault(self) -> int:
+        """Map every page of the ring into this process (a process forked after the ring was
+        made: the pages exist, only this process's page table lacks them) and return the pages
+        touched. Reads only: safe while another process writes."""
+        pages = np.ndarray((len(self._mem),), np.uint8, self._mem)
+        touched = pages[:: mmap.PAGESIZE]
+        int(touched.sum())  # one read per page maps it
+        return int(touched.size)
 
     @property
     def n(self) -> int:
