@@ -5,6 +5,11 @@ once, in the callback's thread); one viewer thread reads what the runtime publis
 the page: body poses, wall colour and force arrow at ``scene_hz`` inside ``server.atomic()``,
 traces at ``trace_hz``, the Subsystems panel at ``subsystems_hz``, the controls and the Z-width
 panel at ``sync_hz``, the readout at ``status_hz``. All GUI and scene handles are created once.
+The viewer thread keeps the time; each of its updates runs in Viser's event-loop thread
+(:meth:`LiveViewer.on_viser_loop`): Viser wakes the senders of its message buffers with
+``asyncio.Event.set()``, which is safe only in that thread, and a pose update pushed from the
+viewer thread while a page joined or left failed now and then with "deque mutated during
+iteration" (docs/page.md).
 By default they are the server's (not per client), so every browser sees the same shared
 session: a change made in one browser is applied to the session and shows in all. Built with
 ``client`` (per-client mode, :mod:`hule_viz.server.clients`), they are that browser's alone and
@@ -20,11 +25,14 @@ A panel that wants updates implements :class:`Panel` and is added to :attr:`Live
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import logging
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import viser
 
@@ -51,6 +59,11 @@ from hule_viz.server.viewer.zwidth_panel import ZwidthPanel
 __all__ = ["LiveViewer", "Panel"]
 
 log = logging.getLogger(__name__)
+
+R = TypeVar("R")
+
+LOOP_TIMEOUT_S = 5.0
+"""Longest wait for an update handed to Viser's event loop [s]."""
 
 
 class Panel(Protocol):
@@ -234,6 +247,47 @@ class LiveViewer:
         updated beside them)."""
 
     # ------------------------------------------------------------------ updating
+    def on_viser_loop(self, fn: Callable[..., R], *args: Any) -> R:
+        """``fn(*args)`` run in Viser's event-loop thread; returns its result (or raises its
+        exception) once it ran. Called from that thread, or without a running loop, it runs
+        here."""
+        loop = self.server.get_event_loop()
+        try:
+            here = asyncio.get_running_loop() is loop
+        except RuntimeError:  # no loop runs in this thread
+            here = False
+        if here or not loop.is_running():
+            return fn(*args)
+        fut: concurrent.futures.Future[R] = concurrent.futures.Future()
+
+        def run() -> None:
+            if not fut.set_running_or_notify_cancel():
+                return
+            try:
+                fut.set_result(fn(*args))
+            except BaseException as exc:
+                fut.set_exception(exc)
+
+        loop.call_soon_threadsafe(run)
+        try:
+            return fut.result(LOOP_TIMEOUT_S)
+        except concurrent.futures.TimeoutError:
+            fut.cancel()
+            raise
+
+    def _tick(self, ready: set[str], last_t: float | None) -> float | None:
+        """One update (in Viser's event loop): the poses when the session moved or anything is
+        due, then the due slower updates. Returns the simulated time shown."""
+        snap = self.rt.snapshot
+        if snap.t != last_t or ready:
+            with self.target.atomic():
+                self.overlays.update(snap)
+            self._counts["scene"] += 1
+            last_t = snap.t
+        if ready:
+            self._update(ready)
+        return last_t
+
     def _run(self) -> None:
         period = 1.0 / self.scene_hz
         dts = {"trace": 1.0 / self.trace_hz, "subsystems": 1.0 / self.subsystems_hz,
@@ -243,19 +297,15 @@ class LiveViewer:
         last_t = None
         while not self._stop.is_set():
             try:
-                snap = self.rt.snapshot
                 now = time.perf_counter()
                 ready = {k for k, t in due.items() if now >= t}
-                if snap.t != last_t or ready:
-                    with self.target.atomic():
-                        self.overlays.update(snap)
-                    self._counts["scene"] += 1
-                    last_t = snap.t
-                if ready:
-                    self._update(ready)
-                    for k in ready:
-                        due[k] = max(due[k] + dts[k], now - dts[k])
+                if ready or self.rt.snapshot.t != last_t:
+                    last_t = self.on_viser_loop(self._tick, ready, last_t)
+                for k in ready:
+                    due[k] = max(due[k] + dts[k], now - dts[k])
             except Exception:
+                if self._stop.is_set():
+                    break  # the server stopping under the last update
                 log.exception("viewer update failed")
             nxt += period
             delay = nxt - time.perf_counter()
