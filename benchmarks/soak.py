@@ -16,6 +16,13 @@ memory; errors (the server's ERROR log records, the pages' JavaScript errors, AP
 than 2xx) and dropped messages (API changes the session did not show when read back,
 wall-clock time the loop dropped, page websockets closed by the server).
 
+**Start** of the memory figures is the server's ready point: the child's "ready" report, sent
+once :meth:`hule_viz.server.app.ServeApp.start` returned (runtime process forked and stepping,
+trace rings committed, Viser, viewer and API up), before any page or API request. **End**: after
+the last page closed and the API client stopped. RSS is summed over the server and its runtime
+process (pages both map, the 27 MiB trace ring, count twice); PSS splits shared pages between
+them. Nothing subtracted, no collection forced. ``--memlog FILE``: :mod:`hule_viz.server.memlog`.
+
 **Capacity** (``--capacity``). The server runs in per-client mode
 (:class:`hule_viz.server.clients.ClientSessions`, each session's loop its own SCHED_FIFO child
 process, playing the wall scenario on repeat); k page clients connect one after another (plain
@@ -48,6 +55,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.realtime import bare_baseline, free_port, stats_ms  # noqa: E402
+from hule_viz.server.memlog import MemLog, start_tracing  # noqa: E402
 from tests._chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
 PERIOD_S = 120.0
@@ -90,6 +98,8 @@ def _lines(fd: int) -> Any:
 def _child(args: argparse.Namespace) -> int:
     """The server: answers one JSON line per line read on stdin ("report" or "stop")."""
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
+    if args.memlog_trace:
+        start_tracing()
     errors = _ErrorCounter()
     logging.getLogger().addHandler(errors)
     out = sys.stdout
@@ -142,6 +152,9 @@ def _child(args: argparse.Namespace) -> int:
             sample()
 
     threading.Thread(target=sampler, name="soak-sampler", daemon=True).start()
+    if args.memlog and args.child == "soak":
+        memlog = MemLog(args.memlog, app.server, done, trace=args.memlog_trace)
+        threading.Thread(target=memlog.run, name="soak-memlog", daemon=True).start()
     print(json.dumps({"ready": True, "pid": os.getpid()}), file=out, flush=True)
     for line in _lines(0):
         if line.strip() == "stop":
@@ -169,10 +182,10 @@ def _child(args: argparse.Namespace) -> int:
 class Server:
     """The server child process and its report pipe."""
 
-    def __init__(self, kind: str, max_sessions: int = 16) -> None:
+    def __init__(self, kind: str, max_sessions: int = 16, extra: tuple[str, ...] = ()) -> None:
         self.port, self.api_port = free_port(), free_port()
-        cmd = [sys.executable, __file__, "--child", kind, "--port", str(self.port),
-               "--api-port", str(self.api_port), "--max-sessions", str(max_sessions)]  # fmt: skip
+        cmd = [sys.executable, __file__, "--child", kind, "--port", str(self.port), "--api-port",
+               str(self.api_port), "--max-sessions", str(max_sessions), *extra]  # fmt: skip
         self.proc = subprocess.Popen(
             cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1
         )
@@ -193,9 +206,11 @@ class Server:
         import psutil
 
         p = psutil.Process(self.proc.pid)
+        procs = [p, *p.children(recursive=True)]
         own = p.memory_info().rss / 2**20
-        tree = own + sum(c.memory_info().rss for c in p.children(recursive=True)) / 2**20
-        return {"server_mb": own, "with_children_mb": tree}
+        tree = own + sum(c.memory_info().rss for c in procs[1:]) / 2**20
+        pss = sum(getattr(c.memory_full_info(), "pss", 0.0) for c in procs) / 2**20
+        return {"server_mb": own, "with_children_mb": tree, "with_children_pss_mb": pss}
 
     def stop(self) -> None:
         assert self.proc.stdin is not None
@@ -253,14 +268,15 @@ class ApiClient(threading.Thread):
 def soak(args: argparse.Namespace) -> dict[str, Any]:
     from playwright.sync_api import sync_playwright
 
-    srv = Server("soak")
+    log_args = ("--memlog", args.memlog, *(["--memlog-trace"] * args.memlog_trace))
+    srv = Server("soak", extra=log_args if args.memlog else ())
     res: dict[str, Any] = {"minutes": args.minutes, "pages": PAGES, "per_minute": []}
-    page_errors = {"js": 0, "ws_closed": 0, "last": ""}
+    page_errors: dict[str, Any] = {"js": 0, "ws_closed": 0, "last": ""}
     try:
+        res["rss_start"] = srv.rss_mb()  # at the server's ready point
         time.sleep(3.0)
         dropped0 = srv.report()["sessions"]["live"]["dropped_s"]  # the first minute starts
         res["dropped_at_start_s"] = dropped0  # while the server started (before minute 1)
-        res["rss_start"] = srv.rss_mb()
         api = ApiClient(srv.api)
         api.start()
         with sync_playwright() as p:
@@ -438,6 +454,8 @@ def main() -> int:
     ap.add_argument("--settle", type=float, default=5.0, help="capacity: wait after a join [s]")
     ap.add_argument("--window", type=float, default=20.0, help="capacity: measurement [s]")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--memlog", help="diagnostics: the server's memory log (JSON lines) here")
+    ap.add_argument("--memlog-trace", action="store_true", help="--memlog with tracemalloc")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--port", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--api-port", type=int, help=argparse.SUPPRESS)
@@ -465,7 +483,8 @@ def main() -> int:
     print(f"resident memory: server {a['server_mb']:.0f} -> {b['server_mb']:.0f} MB, with its "
           f"runtime process {a['with_children_mb']:.0f} -> {b['with_children_mb']:.0f} MB "
           f"({res['rss_growth_pct']:+.1f} %; {res['rss_growth_after_minute_1_pct']:+.1f} % "
-          "from the end of minute 1, once every page had joined)")  # fmt: skip
+          "from the end of minute 1, once every page had joined); proportional (PSS) "
+          f"{a['with_children_pss_mb']:.0f} -> {b['with_children_pss_mb']:.0f} MB")  # fmt: skip
     for m in res["per_minute"]:
         print(f"minute {m['minute']:3d} ({m['ticks'] / 1000:.0f} s): lateness p99 "
               f"{m['p99_ms']:.3f} ms, max "
