@@ -2,12 +2,16 @@
 
     python benchmarks/realtime.py                 # 60 s of measurement
     python benchmarks/realtime.py --seconds 15    # shorter
+    python benchmarks/realtime.py --plant able    # on the ABLE-like device (python app.py's)
     python benchmarks/realtime.py --screenshot docs/screenshot.png --seconds 10
     python benchmarks/realtime.py --seconds 30 \
         --screenshot-subsystems docs/screenshot_subsystems.png \
         --screenshot-lesson docs/screenshot_lesson.png
 
 The page's Subsystems tab is open while it measures (``--no-subsystems``: the Traces tab).
+The served session is the configuration defaults on plant profile ``--plant`` (default
+``ideal``; ``python app.py`` serves ``able``, docs/device.md), as ``hule-viz serve --plant``
+builds it.
 
 Prints (and with --json, one JSON object):
 
@@ -46,6 +50,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from hule_viz.plant_config import PLANT_PROFILES  # noqa: E402
 from tests._chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
 
@@ -272,9 +277,12 @@ def lesson_screenshot(page: Any, app: Any, out: Path, lesson_id: str) -> str:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from playwright.sync_api import sync_playwright
 
+    from hule_viz.config import SessionConfig
+    from hule_viz.plant_config import make_plant_config
     from hule_viz.server.app import ServeApp
+    from hule_viz.session import Session
 
-    result: dict[str, Any] = {"seconds": args.seconds}
+    result: dict[str, Any] = {"seconds": args.seconds, "plant": args.plant}
     if not args.no_baseline:
         late, prio = bare_baseline(min(args.seconds, 20.0))
         result["bare_loop_lateness_ms"] = {**stats_ms(late), "priority": prio}
@@ -286,8 +294,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         runtime_kw["process"] = False
     if args.no_rt:
         runtime_kw["rt_priority"] = 0
+    cfg = SessionConfig()
+    cfg.plant = make_plant_config(args.plant)
+    session = Session(cfg.validate(), live=True)
     app = ServeApp(
-        "127.0.0.1", free_port(), free_port() if args.api else None, runtime_kw=runtime_kw
+        "127.0.0.1",
+        free_port(),
+        free_port() if args.api else None,
+        session=session,
+        runtime_kw=runtime_kw,
     )
     app.start()
     rt = app.runtime
@@ -360,6 +375,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60.0, help="measurement window [s]")
+    ap.add_argument(
+        "--plant",
+        default="ideal",
+        choices=sorted(PLANT_PROFILES),
+        help="plant profile of the served session (default ideal; python app.py serves able)",
+    )
     ap.add_argument("--screenshot", help="save a screenshot of the page here (PNG)")
     ap.add_argument("--screenshot-subsystems", help="a screenshot of the Subsystems tab (PNG)")
     ap.add_argument("--screenshot-lesson", help="a screenshot of a lesson (PNG)")
@@ -400,7 +421,8 @@ def main() -> int:
                 f">1 ms {b['over_1ms_pct']:.2f} %"
             )
     print(
-        f"control-tick lateness over {res['seconds']:g} s ({lm['n']} ticks): median "
+        f"plant {res['plant']}: control-tick lateness over {res['seconds']:g} s ({lm['n']} "
+        f"ticks): median "
         f"{lm['median']:.3f} ms, p99 {lm['p99']:.3f} ms, max {lm['max']:.1f} ms, "
         f">1 ms {lm['over_1ms_pct']:.2f} %"
     )
