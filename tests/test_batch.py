@@ -2,10 +2,12 @@
 
 The serial reference is today's path: a Z-width trial is a deep copy of the pre-contact
 snapshot with its k_e and element set, then ``session.run()``. The batch runs the same copies
-together; every trace column (E_c among them), the wall's energies and the verdicts must be
-equal, not close. The batch reproduces the serial path's floating-point operations in the same
-order (its kinematics kernel follows Pinocchio's evaluation order, checked here too), so there
-is no rounding difference to bound.
+together, in both of its modes (``fused``: the periods in compiled code calling MuJoCo's C
+API; ``threads``: ``mujoco.batch.Batch``, a Python round trip per period); every trace column
+(E_c among them), the wall's energies and the verdicts must be equal, not close. The batch
+reproduces the serial path's floating-point operations in the same order (its kinematics
+kernel follows Pinocchio's evaluation order, checked here too), so there is no rounding
+difference to bound. ``tests/test_batch_fused.py`` covers the fused mode's own paths.
 """
 
 from __future__ import annotations
@@ -83,15 +85,21 @@ def _result(s: Session, el: str, val: float, k_e: float) -> TrialResult:
 
 
 @pytest.fixture(scope="module")
-def grid_runs() -> tuple[list[Session], list[Session], list]:
+def serial_runs() -> list[Session]:
     base, info = precontact_session(SETTINGS)
     assert info["contact_free"]
     serial = [_branch(base, g) for g in GRID]
     for s in serial:
         _run_serial(s)
+    return serial
+
+
+@pytest.fixture(scope="module", params=["fused", "threads"])
+def grid_runs(request, serial_runs) -> tuple[list[Session], list[Session], list]:
+    base, _ = precontact_session(SETTINGS)
     batched = [_branch(base, g) for g in GRID]
-    outcomes = run_sessions(batched, threads=2)
-    return serial, batched, outcomes
+    outcomes = run_sessions(batched, threads=2, mode=request.param)
+    return serial_runs, batched, outcomes
 
 
 def test_frame_kinematics_is_pinocchio_to_the_bit() -> None:
@@ -178,7 +186,7 @@ def test_joint_mode_from_reset_and_serial_fallback() -> None:
         s.run()
     batched = [_fresh(1000.0, 0.15), _fresh(3000.0, 0.15), _fresh(1000.0, 0.15, "impedance")]
     assert unsupported_reason(batched[2]).startswith("controller")
-    outcomes = run_sessions(batched, threads=2)
+    outcomes = run_sessions(batched, threads=2, mode="fused")
     assert [o.batched for o in outcomes] == [True, True, False]
     for a, b in zip(serial, batched, strict=True):
         assert len(a.trace) == len(b.trace) == 150
@@ -186,7 +194,8 @@ def test_joint_mode_from_reset_and_serial_fallback() -> None:
         assert not b.trace["phase"].any()  # the regulator's joint mode throughout
 
 
-def test_able_plant_batched_equals_serial() -> None:
+@pytest.mark.parametrize("mode", ["fused", "threads"])
+def test_able_plant_batched_equals_serial(mode: str) -> None:
     """The able profile plus stiction: encoder delay, force-sensor low-pass, delay and seeded
     noise, the accelerometer estimator with noise and bias (noise blocks drawn inside the
     batch), the per-period Stribeck level, compliance, lag, cuffs."""
@@ -198,8 +207,9 @@ def test_able_plant_batched_equals_serial() -> None:
     p, w = batched[0].plant, batched[0].wall
     assert p._stiction and p.cfg.fs_noise > 0.0 and p.cfg.delay > 0 and not p.cfg.rigid
     assert w.estimator == "accelerometer" and w.plant.accel_noise > 0.0
-    # the kernel's trials on two numba threads: the same numbers
-    outcomes = run_sessions(batched, threads=2, kernel_threads=2)
+    # threads mode: the kernel's trials on two numba threads, the same numbers
+    outcomes = run_sessions(batched, threads=2, kernel_threads=1 if mode == "fused" else 2,
+                            mode=mode)  # fmt: skip
     assert all(o.batched for o in outcomes), [o.fallback for o in outcomes]
     for a, b in zip(serial, batched, strict=True):
         assert len(a.trace) == len(b.trace) == 300

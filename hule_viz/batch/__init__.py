@@ -1,7 +1,8 @@
 """Lockstep batches of trials: N sessions stepped together, bit for bit as serially.
 
-:func:`run_sessions` is ``session.run()`` for many sessions at once (one compiled call per
-control period for all of them, MuJoCo on a thread pool); see :mod:`hule_viz.batch.engine`.
+:func:`run_sessions` is ``session.run()`` for many sessions at once (many control periods of
+all of them in one compiled call that also calls MuJoCo, or one compiled call per period and
+MuJoCo on a thread pool); see :mod:`hule_viz.batch.engine`.
 """
 
 from __future__ import annotations

@@ -1,15 +1,22 @@
-"""Lockstep batch of sessions: one compiled call per control period, MuJoCo on a thread pool.
+"""Lockstep batch of sessions: one compiled call for many control periods, or one per period.
 
 :func:`run_sessions` does for N sessions what ``session.run()`` does for one (step each to its
-scenario's end or until it diverges), with the same numbers: per control period one call of
-:func:`hule_viz.batch._period.period` computes, for every active trial, the end of the period
-just simulated and the next period up to the physics; then ``mujoco.batch.Batch`` steps every
-active trial ``substeps`` times and computes its positions (``mjSTAGE_POS``: what the plant's
-``mj_kinematics`` gives) on its threads, outside the interpreter lock, each trial on its own
-model (the session's, whose joint-limit flag the guard switches). Trials that finish or diverge
-drop out of the batch. Rare events are finished in Python exactly as the serial path does: a
-NAL step outside the Taylor range goes through :meth:`NaturalAdaptation.step`, divergences get
-the serial path's messages.
+scenario's end or until it diverges), with the same numbers, in one of two modes:
+
+* ``fused`` (the default where it applies, :mod:`hule_viz.batch.fused`): one compiled call
+  runs period after period for every active trial, :func:`hule_viz.batch._period._trial`
+  (the end of the period just simulated and the next one up to the physics) and then MuJoCo's
+  ``mj_step`` x ``substeps`` and ``mj_kinematics`` on the session's own model and data through
+  the C API, returning to Python only for a period that needs it (:mod:`.lockstep_fused`);
+* ``threads``: per control period one call of :func:`hule_viz.batch._period.period` computes
+  every active trial up to the physics, then ``mujoco.batch.Batch`` steps every active trial
+  ``substeps`` times and computes its positions (``mjSTAGE_POS``: what the plant's
+  ``mj_kinematics`` gives) on its threads, outside the interpreter lock, each trial on its own
+  model (the session's, whose joint-limit flag the guard switches).
+
+Trials that finish or diverge drop out of the batch. Rare events are finished in Python exactly
+as the serial path does: a NAL step outside the Taylor range goes through
+:meth:`NaturalAdaptation.step`, divergences get the serial path's messages.
 
 Afterwards every session holds the state and the trace rows a serial run leaves, so
 ``session.summary()`` and everything built on it judge a batched trial as a serial one.
@@ -19,9 +26,10 @@ serially, in the same call.
 Where the batch differs from the serial path (none of it reaches the trajectory, the trace or
 a verdict): the controller's telemetry ``p_T7`` (task mode) and ``X_r_dot`` (joint mode) are
 computed from J qd with a plain loop where the serial path calls BLAS, so their last bits may
-differ; a MuJoCo error inside a trial ends that trial as diverged ("MuJoCo error: ...") where
-the serial path raises; the batch is persistent (one MjData per trial), and after the run each
-session's MjData holds the final state with its positions computed.
+differ; in the threads mode a MuJoCo error inside a trial ends that trial as diverged ("MuJoCo
+error: ...") where the serial path raises (the fused mode runs only models without an error
+path, :func:`hule_viz.batch.fused.model_ok`); after the run each session's MjData holds the
+final state with its positions computed.
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ import mujoco
 import numpy as np
 
 from hule_viz.batch import _period as pk
+from hule_viz.batch.lockstep_fused import FusedLoop, fused_reason
 from hule_viz.batch.state import (
     Packed,
     load_physics,
@@ -71,6 +80,8 @@ class BatchOutcome:
     """Wall time of the batch it ran in, divided by the batch size [s] (serial: its own)."""
     cpu_s: float
     """Process CPU time of its batch divided by the batch size [s] (serial: its own)."""
+    mode: str = ""
+    """The batch's mode, "fused" or "threads" ("" if run serially)."""
 
 
 def run_sessions(
@@ -79,6 +90,7 @@ def run_sessions(
     threads: int | None = None,
     kernel_threads: int = 1,
     chunk: int = 512,
+    mode: str = "auto",
 ) -> list[BatchOutcome]:
     """Run every session to its scenario's end (``session.run()``), batched where supported.
 
@@ -90,6 +102,10 @@ def run_sessions(
         kernel_threads: numba threads of the period kernel (1: the calling thread only; more
             runs the trials of a period in parallel, between MuJoCo's steps).
         chunk: trace rows buffered per trial before they are appended to its trace.
+        mode: "fused" (the periods in compiled code, :mod:`hule_viz.batch.fused`), "threads"
+            (``mujoco.batch.Batch`` on ``threads`` threads, a Python round trip per period)
+            or "auto": fused where :func:`.lockstep_fused.fused_reason` allows it (the same
+            numbers either way).
 
     Returns:
         One :class:`BatchOutcome` per session, in order. The sessions themselves carry the
@@ -112,10 +128,16 @@ def run_sessions(
         t0, c0 = time.perf_counter(), time.process_time()
         _run_serial(s)
         out[i] = BatchOutcome(False, why, time.perf_counter() - t0, time.process_time() - c0)
+    if mode not in ("auto", "fused", "threads"):
+        raise ValueError(f"mode must be auto, fused or threads; got {mode!r}")
     for idx in groups.values():
         t0, c0 = time.perf_counter(), time.process_time()
+        members = [sessions[i] for i in idx]
+        why_not = fused_reason(members, kernel_threads) if mode != "threads" else "asked"
+        if mode == "fused" and why_not:
+            raise ValueError(f"the fused mode cannot run these sessions: {why_not}")
         try:
-            lk = _Lockstep([sessions[i] for i in idx], threads or os.cpu_count() or 1, chunk)
+            lk = _Lockstep(members, threads or os.cpu_count() or 1, chunk, not why_not)
             lk.run(kernel_threads)
         except ValueError as exc:  # the kinematic chain is not one the batch can map
             log.info("sessions %s run serially: %s", idx, exc)
@@ -128,7 +150,7 @@ def run_sessions(
         wall, cpu = (time.perf_counter() - t0) / len(idx), (time.process_time() - c0) / len(idx)
         for i in idx:
             sessions[i].wall_time += wall
-            out[i] = BatchOutcome(True, "", wall, cpu)
+            out[i] = BatchOutcome(True, "", wall, cpu, "threads" if why_not else "fused")
     return [o for o in out if o is not None]
 
 
@@ -146,35 +168,41 @@ def _run_serial(session: Any) -> None:
         session.reason = f"controller error: {exc}"
 
 
-class _Lockstep:
+class _Lockstep(FusedLoop):
     """N compatible sessions stepped together; see the module docstring."""
 
-    def __init__(self, sessions: list[Any], threads: int, chunk: int) -> None:
-        from mujoco.batch import Batch  # MuJoCo >= 4.1
-
+    def __init__(self, sessions: list[Any], threads: int, chunk: int, fused: bool) -> None:
         self.sessions = sessions
         self.N = N = len(sessions)
         self.o: Packed = pack(sessions)
         p0 = sessions[0].plant
         self.substeps = p0.cfg.substeps
         self.T = p0.cfg.T
-        # persistent: one MjData per trial, and each step continues from the position stage
-        # computed at the end of the last one (the plant's mj_kinematics), not recomputing it
-        b = Batch(p0.m, N, nthread=max(1, min(threads, N)), persistent=True)
-        b.set_models([s.plant.m for s in sessions])
-        self.b = b
-        # bind the outputs before the first call (a field bound later is zero until a call)
-        self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self.site_xpos, self.site_xmat = b.bind("site_xpos"), b.bind("site_xmat")
-        self.time = b.bind("time")
-        self.warn = b.warning[:, :, 1]
-        for i, s in enumerate(sessions):
-            load_physics(b, i, s)
-        b.forward(stage=int(mujoco.mjtStage.mjSTAGE_POS))
+        self.fused = fused
+        self.b: Any = None
+        if fused:  # the sessions' own MjData, stepped by hule_viz.batch.fused
+            self._bind_fused()
+        else:
+            from mujoco.batch import Batch  # MuJoCo >= 4.1
+
+            # persistent: one MjData per trial, and each step continues from the position
+            # stage computed at the end of the last one (the plant's mj_kinematics)
+            b = Batch(p0.m, N, nthread=max(1, min(threads, N)), persistent=True)
+            b.set_models([s.plant.m for s in sessions])
+            self.b = b
+            # bind the outputs before the first call (a field bound later is zero until then)
+            self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+            self.site_xpos, self.site_xmat = b.bind("site_xpos"), b.bind("site_xmat")
+            self.time = b.bind("time")
+            self.warn = b.warning[:, :, 1]
+            for i, s in enumerate(sessions):
+                load_physics(b, i, s)
+            b.forward(stage=int(mujoco.mjtStage.mjSTAGE_POS))
         # trials sharing a reference (one snapshot, one path) get it computed once per period
         keys: dict[tuple[Any, ...], int] = {}
         self.gidx = np.array([keys.setdefault(reference_key(s), len(keys)) for s in sessions])
         self.g_rep = [sessions[int(np.flatnonzero(self.gidx == g)[0])] for g in range(len(keys))]
+        self.g_keys = list(keys)
         G, n = len(keys), sessions[0].robot.n
         self.g_mode = np.zeros(G, dtype=np.int64)
         self.g_x, self.g_R, self.g_xd = np.zeros((G, 3)), np.zeros((G, 3, 3)), np.zeros((G, 6))
@@ -198,6 +226,9 @@ class _Lockstep:
 
     # ------------------------------------------------------------------ loop
     def run(self, kernel_threads: int = 1) -> None:
+        if self.fused:
+            self._run_fused()
+            return
         o = self.o
         self.kernel = pk.period
         if kernel_threads > 1:
@@ -251,6 +282,10 @@ class _Lockstep:
         return active[code == pk.READY]
 
     def _call(self, ids: np.ndarray, stepped: bool) -> None:
+        if self.fused:  # a noise block drawn: the same period's kernel pass again
+            assert not stepped
+            self._kernel_redo(ids)
+            return
         o, ch = self.o, self.o.chain
         self.kernel(
             ids, stepped, self.qpos, self.qvel, self.ctrl, self.site_xpos, self.site_xmat,
@@ -293,7 +328,7 @@ class _Lockstep:
     def _stale(self, ids: np.ndarray) -> None:
         """The models of trials ``ids`` changed where the position stage reads them (limits,
         friction levels): recompute that stage before their next step."""
-        if ids.size:
+        if ids.size and self.b is not None:  # (the fused mode's mj_step starts afresh)
             self.b.forward(ids=ids, stage=int(mujoco.mjtStage.mjSTAGE_POS))
 
     def _physics(self, active: np.ndarray) -> np.ndarray:
@@ -377,7 +412,7 @@ class _Lockstep:
         if code == pk.NONFINITE:
             return f"non-finite state at t = {t:.4f} s"
         if code == pk.WARNING:
-            number = self.b.warning[i, :, 1]
+            number = self.warn[i]
             names = [mujoco.mjtWarning(k).name for k in range(len(number)) if number[k] > 0]
             return f"MuJoCo warning {', '.join(names)} at t = {t:.4f} s"
         if code == pk.ENERGY:
@@ -399,6 +434,8 @@ class _Lockstep:
         s = self.sessions[i]
         self._flush(i)
         unpack(self.o, i, s, self.b)
+        if self.fused:
+            self._unpack_fused(i)
         if i in self.acc_rng_state:  # the accelerometer's generator as after the draws used
             rng = s.wall._acc_rng
             rng.bit_generator.state = self.acc_rng_state[i]

@@ -198,12 +198,14 @@ def load_physics(batch: Any, i: int, session: Any) -> None:
 
 
 def unpack(o: Packed, i: int, session: Any, batch: Any) -> None:
-    """Write trial i's arrays (and its batch row) back into ``session``'s objects."""
+    """Write trial i's arrays (and its batch row) back into ``session``'s objects (batch None:
+    the fused mode, which stepped the session's own mjData)."""
     p, w, c = session.plant, session.wall, session.controller
-    mujoco.mj_setState(p.m, p.d, batch.state[i], mujoco.mjtState.mjSTATE_INTEGRATION)
-    p.d.warning.lastinfo[:] = batch.warning[i, :, 0]
-    p.d.warning.number[:] = batch.warning[i, :, 1]
-    mujoco.mj_kinematics(p.m, p.d)
+    if batch is not None:
+        mujoco.mj_setState(p.m, p.d, batch.state[i], mujoco.mjtState.mjSTATE_INTEGRATION)
+        p.d.warning.lastinfo[:] = batch.warning[i, :, 0]
+        p.d.warning.number[:] = batch.warning[i, :, 1]
+        mujoco.mj_kinematics(p.m, p.d)
     p._ring[:] = o.ring[i]
     p._q_prev[:] = o.q_prev[i]
     p._qd_f[:] = o.qd_f[i]

@@ -1,0 +1,347 @@
+"""Many control periods in one compiled call: the period kernel and MuJoCo's C API together.
+
+The thread-pool engine (``mujoco.batch.Batch``) pays a Python round trip per control period:
+the reference, the kernel's dispatch, the batch call and the bookkeeping around them cost about
+100 us per period whatever the batch size, more than the physics of two trials. Here the loop
+over periods runs inside numba: per period and trial it calls :func:`.._period._trial` (the
+same kernel, so the same numbers), then ``mj_step`` ``substeps`` times and ``mj_kinematics``
+on the session's own ``mjModel`` / ``mjData`` through their C addresses, exactly the calls of
+``Plant.advance`` (``mujoco.mj_step(m, d, nstep=substeps)``, ``mujoco.mj_kinematics``) in the
+same order, so a fused trial equals a serial one to the bit (``tests/test_batch.py``). The
+loop returns to Python for everything rare (an event code of the kernel, a joint-limit switch,
+a reference it has no row for, a full row buffer); :mod:`.engine` handles it as before.
+
+MuJoCo's C functions report errors through ``mju_error``, which the Python bindings turn into
+exceptions and a direct call cannot; :func:`model_ok` therefore admits only models in which
+``mj_step`` has no error path in practice (no geom that can collide, no explicit contact pair,
+no plugin or flex: the constraint rows are the model's joint limits, friction loss and
+equalities, a few hundred bytes of the multi-megabyte arena). Other models use the thread
+pool.
+
+The reference (joint regulator or Cartesian path, :meth:`hule_viz.session.Session.reference`)
+is tabulated at the sample times the trials will reach (``time += timestep`` per substep, as
+MuJoCo advances it); the loop checks each period's time against the table and returns when it
+differs, so the table is an optimisation, never an approximation.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hule_viz.batch import _period as pk
+from hule_viz.batch._period import READY, _trial
+from hule_viz.sim._kernels import stribeck_levels
+
+log = logging.getLogger(__name__)
+
+__all__ = ["EVENT", "LIMIT", "NOREF", "RefTable", "c_functions", "model_ok", "periods"]
+
+EVENT = 1
+"""periods() stopped after the kernel pass: a trial's status is not READY (no physics yet)."""
+LIMIT = 2
+"""periods() stopped after the kernel pass: a trial's joint-limit guard switches (no physics)."""
+NOREF = 3
+"""periods() stopped before the kernel pass: no reference row for this period's time."""
+BUDGET = 0
+"""periods() ran the periods it was allowed (each with its physics)."""
+
+try:  # pragma: no branch - numba is a declared dependency
+    from llvmlite import ir
+    from numba import carray, njit, types
+    from numba.extending import intrinsic
+
+    _NUMBA = True
+except ImportError:  # pragma: no cover
+    _NUMBA = False
+
+
+def _intrinsic(f: Any) -> Any:
+    """numba's ``intrinsic`` (typed as Any: its call signature is the codegen's arguments)."""
+    return intrinsic(f)
+
+
+_FUNCS: dict[str, int] | None = None
+
+
+def c_functions() -> dict[str, int] | None:
+    """Addresses of ``mj_step``, ``mj_kinematics`` and ``mj_getState`` in the MuJoCo library
+    the bindings loaded (None if it cannot be found or numba is missing)."""
+    global _FUNCS
+    if _FUNCS is not None or not _NUMBA:
+        return _FUNCS
+    import mujoco
+
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    found += sorted(folder.glob("mujoco.dll"))
+    for path in found:
+        try:
+            lib = ctypes.CDLL(os.fspath(path))
+            _FUNCS = {
+                name: int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value or 0)
+                for name in ("mj_step", "mj_kinematics", "mj_getState")
+            }
+            if all(_FUNCS.values()):
+                return _FUNCS
+        except (OSError, AttributeError):
+            continue
+    _FUNCS = None
+    return None
+
+
+def model_ok(m: Any) -> str:
+    """Why ``mj_step`` on model ``m`` could raise through ``mju_error`` ("" if it cannot)."""
+    if int(m.npair) or int(m.nplugin) or int(m.nflex):
+        return "explicit contact pairs, plugins or flexes"
+    if m.ngeom and (np.any(m.geom_contype) and np.any(m.geom_conaffinity)):
+        return "geoms that can collide"
+    return ""
+
+
+if _NUMBA:
+
+    @_intrinsic
+    def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
+        """Call ``void fn(const mjModel*, mjData*)`` at address ``fn`` (int64 addresses)."""
+        if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
+            return None
+        sig = types.void(fn, m, d)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            i8p = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    @_intrinsic
+    def _call_state(typingctx, fn, m, d, out, spec):  # type: ignore[no-untyped-def]
+        """Call ``mj_getState(m, d, out, spec)`` at address ``fn`` (int64 addresses)."""
+        if not all(isinstance(t, types.Integer) for t in (fn, m, d, out, spec)):
+            return None
+        sig = types.void(fn, m, d, out, spec)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            i8p = ir.IntType(8).as_pointer()
+            i32 = ir.IntType(32)
+            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p, i8p, i32])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            ptrs = [builder.inttoptr(a, i8p) for a in args[1:4]]
+            builder.call(f, [*ptrs, builder.trunc(args[4], i32)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    @_intrinsic
+    def _f64(typingctx, addr):  # type: ignore[no-untyped-def]
+        """The address as a ``double*``."""
+        if not isinstance(addr, types.Integer):
+            return None
+        sig = types.CPointer(types.float64)(addr)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+
+        return sig, codegen
+
+    @_intrinsic
+    def _i32(typingctx, addr):  # type: ignore[no-untyped-def]
+        """The address as an ``int*``."""
+        if not isinstance(addr, types.Integer):
+            return None
+        sig = types.CPointer(types.int32)(addr)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            return builder.inttoptr(args[0], ir.IntType(32).as_pointer())
+
+        return sig, codegen
+
+    @njit(cache=True, fastmath=False, nogil=True)
+    def physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
+                qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee):  # type: ignore[no-untyped-def]  # fmt: skip
+        """One period of physics for trials ``ids``: ``Plant.advance`` after the ZOH.
+
+        fn: (mj_step, mj_kinematics, mj_getState) addresses; addr[i]: trial i's model, data,
+        qpos, qvel, ctrl, site_xpos, site_xmat, warning (lastinfo, number) pairs,
+        dof_frictionloss and ``time[i]`` addresses; dims: (nq, nv, nu, nsite, nwarning).
+        Writes ``ctrl[i]`` into the data, sets the Stribeck friction levels (``sticky[i]``,
+        :func:`hule_viz.sim._kernels.stribeck_levels`), steps, reads the handle position h
+        before the end (``accel[i]``), computes the positions, and copies the state the
+        kernel reads back into the stacked arrays.
+        """
+        nq, nv, nu, nsite, nwarn = dims[0], dims[1], dims[2], dims[3], dims[4]
+        for j in range(ids.shape[0]):
+            i = ids[j]
+            a = addr[i]
+            d_ctrl = carray(_f64(a[4]), (nu,))
+            for k in range(nu):
+                d_ctrl[k] = ctrl[i, k]
+            if sticky[i]:
+                stribeck_levels(carray(_f64(a[3]), (nv,)), motor_vadr[i], f_c[i], f_s[i],
+                                v_s[i], carray(_f64(a[8]), (nv,)))  # fmt: skip
+            for _ in range(substeps):
+                _call_md(fn[0], a[0], a[1])
+            sx = carray(_f64(a[5]), (nsite, 3))
+            if accel[i]:
+                for k in range(3):
+                    x_h[i, k] = sx[ee, k]
+            _call_md(fn[1], a[0], a[1])
+            d_qpos = carray(_f64(a[2]), (nq,))
+            d_qvel = carray(_f64(a[3]), (nv,))
+            for k in range(nq):
+                qpos[i, k] = d_qpos[k]
+            for k in range(nv):
+                qvel[i, k] = d_qvel[k]
+            sm = carray(_f64(a[6]), (nsite, 9))
+            for r in range(nsite):
+                for k in range(3):
+                    site_xpos[i, r, k] = sx[r, k]
+                for k in range(9):
+                    site_xmat[i, r, k] = sm[r, k]
+            w = carray(_i32(a[7]), (nwarn, 2))
+            for k in range(nwarn):
+                warn[i, k] = w[k, 1]
+            _call_state(fn[2], a[0], a[1], a[9], 1)  # mjSTATE_TIME into time[i]
+
+    @njit(cache=True, fastmath=False, nogil=True)
+    def periods(  # type: ignore[no-untyped-def]
+        budget, flags, ids, stepped, t_tab, p0, gidx, g_first, fn, addr, dims, substeps, accel,
+        sticky, motor_vadr, f_c, f_s, v_s, guard, limits_on, r_mode, r_x, r_R, r_xd, r_q, r_qd,
+        qpos, qvel, ctrl, site_xpos, site_xmat, warn, time,
+        qadr, vadr, act, lim_qadr, ee, hand, res, tau_max, lim_lo, lim_hi, pp,
+        ring, q_prev, qd_f, tau_app, fs_state, fs_ring, fs_noise,
+        acc, v_end, x_h, acc_noise, chain_R, chain_p, chain_ax,
+        frame_R, frame_p,
+        wp, ws, cp, K_d, B_d, f_d, inv_g_rb, inv_g_act, q_start, g0, place_R, place_p, axes,
+        int_eV, int_ea, qdd_r, qd_r_prev, e_V, e_a, X_r_dot, cs, C_rb, C_act,
+        g_mode, g_x, g_R, g_xd, g_q, g_qd, ist, code, val, s_B_out, s_a_out, tau_out,
+        pend, pend_R, rows, out,
+    ):  # fmt: skip
+        """Up to ``budget`` periods of trials ``ids``: the kernel pass (``_period.period``),
+        then :func:`physics`, each period, while nothing needs Python.
+
+        The reference of group g at period p is row ``p - p0`` of the tables ``r_*`` if
+        ``time`` of its first trial ``g_first[g]`` equals ``t_tab`` there; it is copied into
+        ``g_*`` (what the kernel reads). flags: bit 0, stop after the first kernel pass (no
+        physics); bit 1, the first pass uses ``g_*`` as they are (set by the caller). Returns
+        the stop reason (:data:`BUDGET`, :data:`EVENT`, :data:`LIMIT`, :data:`NOREF`);
+        ``out[0]`` the periods run with their physics, ``out[1]`` 1 if the last kernel pass
+        is pending its physics (the caller steps it).
+        """
+        out[0] = 0
+        out[1] = 0
+        for step in range(budget):
+            p = p0 + step
+            if step == 0 and flags & 2:
+                G = 0  # the caller's reference
+            elif p >= t_tab.shape[0]:
+                return NOREF
+            else:
+                G = g_first.shape[0]
+            for g in range(G):
+                i0 = g_first[g]
+                if i0 < 0:
+                    continue
+                if time[i0] != t_tab[p, g]:
+                    return NOREF
+                g_mode[g] = r_mode[p, g]
+                for k in range(3):
+                    g_x[g, k] = r_x[p, g, k]
+                    for c in range(3):
+                        g_R[g, k, c] = r_R[p, g, k, c]
+                for k in range(6):
+                    g_xd[g, k] = r_xd[p, g, k]
+                for k in range(g_q.shape[1]):
+                    g_q[g, k] = r_q[p, g, k]
+                    g_qd[g, k] = r_qd[p, g, k]
+            ready = True
+            for j in range(ids.shape[0]):
+                i = ids[j]
+                code[i] = _trial(
+                    i, stepped, qpos, qvel, ctrl, site_xpos, site_xmat, warn, time,
+                    qadr, vadr, act, lim_qadr, ee, hand, res, tau_max, lim_lo, lim_hi, pp,
+                    ring, q_prev, qd_f, tau_app, fs_state, fs_ring, fs_noise,
+                    acc, v_end, x_h, acc_noise, chain_R, chain_p, chain_ax,
+                    frame_R, frame_p,
+                    wp, ws, cp, K_d, B_d, f_d, inv_g_rb, inv_g_act, q_start, g0, place_R,
+                    place_p, axes, int_eV, int_ea, qdd_r, qd_r_prev, e_V, e_a, X_r_dot, cs,
+                    C_rb, C_act, gidx, g_mode, g_x, g_R, g_xd, g_q, g_qd, ist, val, s_B_out,
+                    s_a_out, tau_out, pend, pend_R, rows,
+                )  # fmt: skip
+                if code[i] != READY:
+                    ready = False
+            stepped = True
+            if not ready:
+                out[1] = 1
+                return EVENT
+            if flags & 1:
+                out[1] = 1
+                return BUDGET
+            for j in range(ids.shape[0]):
+                i = ids[j]
+                if guard[i] and ist[i, pk.I_WANTLIM] != limits_on[i]:
+                    out[1] = 1
+                    return LIMIT
+            physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
+                    qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee)  # fmt: skip
+            out[0] = step + 1
+        return BUDGET
+
+
+class RefTable:
+    """The reference of one trial group tabulated at its future sample times (per process).
+
+    Rows are periods from the group's start time t0; row p holds the time the trials reach
+    after p periods (``substeps`` additions of the timestep each, as MuJoCo's ``time +=
+    timestep``) and ``Session.reference`` there.
+    """
+
+    _CACHE: ClassVar[OrderedDict[tuple[Any, ...], RefTable]] = OrderedDict()
+
+    def __init__(self, session: Any, n: int) -> None:
+        m, substeps = session.plant.m, session.plant.cfg.substeps
+        h = float(m.opt.timestep)
+        t = float(session.plant.time)
+        robot_n = session.robot.n
+        self.t = np.empty(n)
+        self.mode = np.zeros(n, dtype=np.int64)
+        self.x, self.R, self.xd = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 6))
+        self.q, self.qd = np.empty((n, robot_n)), np.empty((n, robot_n))
+        for p in range(n):
+            ref = session.reference(t)
+            self.t[p] = t
+            self.mode[p] = 0 if ref.mode == "joint" else 1
+            self.x[p], self.R[p], self.xd[p] = ref.x, ref.R, ref.xd
+            self.q[p], self.qd[p] = ref.q, ref.qd
+            for _ in range(substeps):
+                t = t + h
+
+    @classmethod
+    def of(cls, key: tuple[Any, ...], session: Any, n: int) -> RefTable:
+        """The table of reference group ``key`` with at least ``n`` rows (cached, 4 groups)."""
+        hit = cls._CACHE.get(key)
+        if hit is not None and hit.t.shape[0] >= n:
+            cls._CACHE.move_to_end(key)
+            return hit
+        table = cls(session, n)
+        cls._CACHE[key] = table
+        while len(cls._CACHE) > 4:
+            cls._CACHE.popitem(last=False)
+        return table
+
+
+def stack_tables(tables: list[RefTable], n: int) -> tuple[np.ndarray, ...]:
+    """The groups' tables as (n, G, ...) arrays: (t, mode, x, R, xd, q, qd)."""
+    return tuple(
+        np.ascontiguousarray(np.stack([getattr(tb, f)[:n] for tb in tables], axis=1))
+        for f in ("t", "mode", "x", "R", "xd", "q", "qd")
+    )
