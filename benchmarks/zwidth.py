@@ -1,18 +1,27 @@
-"""Z-width speed: serial vs lockstep-batched trials on one sub-grid; the paper's grid; figures.
+"""Z-width speed: serial vs the lockstep engine's two modes on one sub-grid; the paper's grid.
 
-    python benchmarks/zwidth.py [--workers 2] [--grid [--no-batch]] [--write] [--eps] [--contact]
+    python benchmarks/zwidth.py [--workers 2] [--grid [--no-batch] [--plant able]] [--write]
+    python benchmarks/zwidth.py --eps --contact --write
+    python benchmarks/zwidth.py --simulate          # the scheduler on a verdict oracle
 
 Without flags: the sub-grid b_e = 0, 30, 60 Ns/m and m_d = 0.28, 1.4 kg run three times from a
-cold start, serially (one ``session.run()`` per trial), in lockstep batches (:mod:`hule_viz.batch`)
-and in batches with look-ahead 1, each with ``--workers`` processes; prints the wall time,
-trials, trials per second and CPU per trial of each, the wall ratios, and whether the results
-are identical (they must be).
+cold start, each with ``--workers`` processes: serially (one ``session.run()`` per trial), by
+the lockstep engine (:mod:`hule_viz.batch`) in its ``threads`` mode (``mujoco.batch.Batch``, a
+Python round trip per period) and in its ``fused`` mode (the default: the periods in compiled
+code that also calls MuJoCo); prints the wall time, trials, trials per second and CPU per
+trial of each, the wall ratios, and whether the results are identical (they must be).
 
 --grid      the paper's grid: b_e = 0..60 Ns/m step 5 and m_d = 0..1.68 kg step 0.14 (26 values,
             the value 0 shared by both elements) in one sweep, from a cold start, with the interval
             check at 3 values per element; prints the k_max tables, the number of trials, the mean
-            trial time and the wall time (the machine's load average is printed beside it).
+            trial time, the wall time and the floor (trials x CPU per trial / workers), with the
+            machine's load average beside it. --plant able: the same on the able plant.
 
+--simulate  the sweep's real scheduler on a verdict oracle (each value's verdict threshold
+            from the shipped results; it reproduces their trial counts per value exactly) in
+            simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
+            per flush) on the threads mode's cost vs the ranked hand-out on the fused mode's,
+            and the idle-only look-ahead; trials, mean batch size, wall and worker use.
 --write     (with --grid) store the results in the bundled cache (``hule-viz zwidth`` and the
             web page then read them) and write assets/zwidth/ (JSON, CSV, PNG per element) and
             docs/figures/zwidth.png.
@@ -34,7 +43,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hule_viz.analysis import zwidth
-from hule_viz.analysis.zwidth import PAPER_VALUES, ZwidthSettings
+from hule_viz.analysis.zwidth import PAPER_VALUES, LocalExecutor, ZwidthSettings
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,29 +70,33 @@ def _sweep(
     batch: bool,
     label: str,
     lookahead: int | None = None,
+    mode: str = "auto",
 ) -> tuple[dict[str, dict[str, Any]], float, list[float]]:
-    """(results, wall [s], CPU of every trial run [s], look-ahead ones included)."""
+    """(results, wall [s], CPU of every trial run [s], look-ahead ones included); mode: the
+    lockstep engine's (hule_viz.batch.run_sessions)."""
     bar, update = _bar(label)
     cpu: list[float] = []
+    ex = LocalExecutor(workers, batch=batch, mode=mode)
     t0 = time.perf_counter()
     try:
         out = zwidth.run_sweeps(
-            settings, jobs, workers=workers, progress=update, interval_points=interval_points,
-            batch=batch, lookahead=lookahead, on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
+            settings, jobs, progress=update, interval_points=interval_points, executor=ex,
+            lookahead=lookahead, on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
         )  # fmt: skip
     finally:
         bar.close()
+        ex.close()
     return out, time.perf_counter() - t0, cpu
 
 
 def compare(workers: int) -> None:
-    """Serial vs batched on :data:`SUB_GRID`, from a cold start each."""
+    """Serial vs the engine's threads and fused modes on :data:`SUB_GRID`, cold starts."""
     load0 = os.getloadavg()[0]
     rows = []
-    # the reference: one session.run() per trial, no look-ahead (the sweep before batching)
-    for batch, lookahead in ((False, 0), (True, 0), (True, 1)):
-        label = ("batched" if batch else "serial") + (f"+LA{lookahead}" if lookahead else "")
-        out, wall, cpu = _sweep(ZwidthSettings(), workers, SUB_GRID, 0, batch, label, lookahead)
+    # the reference: one session.run() per trial (the sweep before batching)
+    for batch, mode in ((False, "auto"), (True, "threads"), (True, "fused")):
+        label = mode if batch else "serial"
+        out, wall, cpu = _sweep(ZwidthSettings(), workers, SUB_GRID, 0, batch, label, 0, mode)
         rows.append((label, out, wall, cpu))
     print(f"\nsub-grid {SUB_GRID}, {workers} worker process(es), cold start")
     for label, out, wall, cpu in rows:
@@ -108,21 +121,25 @@ def grid(
     interval_points: int = 3,
     batch: bool = True,
 ) -> tuple[dict[str, dict[str, Any]], float]:
+    """The paper's grid (both elements, one sweep): tables, trials, wall time and its floor."""
     load0 = os.getloadavg()[0]
     jobs = jobs or {"damping": PAPER_VALUES["damping"], "mass": PAPER_VALUES["mass"]}
     label = "grid " + ("batched" if batch else "serial")
-    out, wall, _ = _sweep(settings, workers, jobs, interval_points, batch, label)
+    out, wall, cpus = _sweep(settings, workers, jobs, interval_points, batch, label)
     for r in out.values():
         print(zwidth.format_result(r))
     r0 = next(iter(out.values()))
-    n = r0["physical_trials"]
+    n = len(cpus)
     nv = len({v for vals in jobs.values() for v in vals})
-    cpu = r0["trial_cpu_s"]
+    cpu = sum(cpus) / max(1, n)
+    per = {el: [p["trials"] for p in r["points"]] for el, r in out.items()}
+    print(f"\ntrials per value (both criteria): {per}")
     print(
-        f"\n{nv} distinct values: {wall:.1f} s wall with {workers} workers, {n} trials"
-        f" ({n / nv:.1f} per value); mean trial {r0['trial_time_s']:.2f} s wall, {cpu:.2f} s CPU"
-        f" (so about {n * cpu / workers:.0f} s of trials per worker on idle cores);"
-        f" load average {load0:.1f} before, {os.getloadavg()[0]:.1f} after"
+        f"{nv} distinct values: {wall:.1f} s wall with {workers} workers, {n} trials"
+        f" ({n / nv:.1f} per value, {n / wall:.2f} trials/s); mean trial"
+        f" {r0['trial_time_s']:.2f} s wall, {cpu:.3f} s CPU; floor {n * cpu / workers:.1f} s"
+        f" (trials x CPU per trial / workers, on idle cores); load average {load0:.1f} before,"
+        f" {os.getloadavg()[0]:.1f} after"
     )
     return out, wall
 
@@ -186,6 +203,109 @@ def contact(do_write: bool) -> None:
             print("wrote:", plot_contact_compare(runs, path).relative_to(ROOT))
 
 
+class _OracleExecutor:
+    """Trials answered from the shipped results (a verdict threshold per value: the geometric
+    middle of each final bracket) on ``workers`` simulated workers, in simulated time.
+
+    policy "chunks": the trials queued at a flush split into one batch per worker (the sweep's
+    old hand-out), a batch of n costing n x cost(n); "ranked": one trial per free worker, the
+    most urgent first (the executor's hand-out now). ``flush`` advances the clock to the next
+    job's end and delivers it, so the real scheduler runs unchanged.
+    """
+
+    def __init__(self, policy: str, cost: Any, workers: int = 2) -> None:
+        import heapq
+
+        self._heap = heapq
+        self.policy, self.cost, self.workers = policy, cost, workers
+        self.prioritized = policy == "ranked"
+        self.queue: list[tuple[int, int, tuple[str, float, float], Any]] = []
+        self.running: list[tuple[float, list[Any]]] = []
+        self.t = self.busy = 0.0
+        self.runs = self._seq = 0
+        self.sizes: list[int] = []
+        self.th: dict[tuple[str, float], tuple[float, float]] = {}
+        for path in sorted((ROOT / "assets" / "zwidth" / "cache").glob("hule7_*.json")):
+            r = json.loads(path.read_text())["result"]
+            for p in r["points"]:
+                key = ("none", 0.0) if p["value"] == 0 else (r["element"], p["value"])
+                self.th[key] = tuple(  # type: ignore[assignment]
+                    (max(lo or 0.0, 1.0) * hi) ** 0.5 if hi else 1e9
+                    for lo, hi in (p["k_max_bracket"], p["k_max_stable_bracket"])
+                )
+
+    def submit(self, s: Any, el: str, v: float, k: float, need: Any, priority: int = 0) -> Any:
+        import concurrent.futures as cf
+
+        fut: cf.Future[Any] = cf.Future()
+        self._heap.heappush(self.queue, (priority, self._seq, (el, v, k), fut))
+        self._seq += 1
+        return fut
+
+    def _start(self, batch: list[Any]) -> None:
+        batch = [it for it in batch if not it[3].cancelled()]
+        if batch:
+            d = self.cost(len(batch)) * len(batch)
+            self.running.append((self.t + d, batch))
+            self.busy += d
+            self.runs += len(batch)
+            self.sizes.append(len(batch))
+
+    def flush(self) -> None:
+        from hule_viz.analysis.zwidth import TrialResult
+
+        if self.policy == "chunks" and self.queue:
+            items = [self._heap.heappop(self.queue) for _ in range(len(self.queue))]
+            n = min(self.workers, len(items))
+            self.pending = getattr(self, "pending", []) + [items[i::n] for i in range(n)]
+        while len(self.running) < self.workers:
+            if self.policy == "chunks" and getattr(self, "pending", []):
+                self._start(self.pending.pop(0))
+            elif self.policy == "ranked" and self.queue:
+                self._start([self._heap.heappop(self.queue)])
+            else:
+                break
+        while self.running:
+            self.running.sort(key=lambda r: r[0])
+            self.t, batch = self.running.pop(0)
+            live = [it for it in batch if not it[3].done()]
+            for _, _, (el, v, k), fut in live:
+                tp, ts = self.th[("none", 0.0) if v == 0 else (el, v)]
+                fut.set_result(TrialResult(el, v, k, k <= tp, k <= ts, 0.0, 0.0, 0.0, False, "",
+                                           0.0))  # fmt: skip
+            if live:
+                return
+
+    def close(self) -> None:
+        pass
+
+
+def simulate(workers: int) -> None:
+    """The sweep's scheduler on a verdict oracle (the shipped results) in simulated time:
+    trials, batch sizes, wall and worker use of the paper's grid and of each element alone,
+    for the old hand-out on the old engine's cost and the ranked hand-out on the fused one."""
+    old = lambda n: 0.283 + 0.377 / n  # noqa: E731 - s CPU per trial at batch n, threads mode
+    flat = lambda n: 0.24  # noqa: E731 - fused mode, any batch size
+    grids = {"grid": {"damping": PAPER_VALUES["damping"], "mass": PAPER_VALUES["mass"]},
+             "mass": {"mass": PAPER_VALUES["mass"]},
+             "damping": {"damping": PAPER_VALUES["damping"]}}  # fmt: skip
+    print(f"simulated, {workers} workers, 3 interval checks per element; CPU per trial"
+          " 0.283 + 0.377/n s (threads mode, batch n) or 0.24 s (fused)")  # fmt: skip
+    for name, jobs in grids.items():
+        runs = (
+            ("old: chunks, threads", "chunks", old, 0),
+            ("now: ranked, fused", "ranked", flat, 0),
+            ("ranked, fused, LA1", "ranked", flat, 1),
+        )
+        for label, policy, cost, lookahead in runs:
+            ex = _OracleExecutor(policy, cost, workers)
+            zwidth.run_sweeps(ZwidthSettings(), jobs, executor=ex, interval_points=3,
+                              lookahead=lookahead)  # fmt: skip
+            print(f"  {name:8s} {label:22s}: {ex.runs} trials, mean batch"
+                  f" {ex.runs / max(1, len(ex.sizes)):.2f}, {ex.t:5.1f} s, workers busy"
+                  f" {ex.busy / (workers * max(ex.t, 1e-9)):.0%}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
@@ -196,11 +316,27 @@ def main() -> None:
     ap.add_argument("--batch", action=argparse.BooleanOptionalAction, default=True,
                     help="the grid's trials in lockstep batches (default) or serially")  # fmt: skip
     ap.add_argument("--checks", type=int, default=3, help="interval checks per element")
+    ap.add_argument("--plant", default="ideal", help="plant profile of the grid (ideal, able)")
+    ap.add_argument("--simulate", action="store_true",
+                    help="the scheduler on a verdict oracle, simulated time")  # fmt: skip
     args = ap.parse_args()
     if args.write and not (args.grid or args.eps or args.contact):
         ap.error("--write needs --grid, --eps or --contact")
+    if args.write and args.plant != "ideal":
+        ap.error("--write stores the standard (ideal plant) results only")
+    if args.simulate:
+        simulate(args.workers)
+        return
     if args.grid:
-        out, _ = grid(ZwidthSettings(), args.workers, interval_points=args.checks,
+        settings = ZwidthSettings()
+        if args.plant != "ideal":
+            from hule_viz.config import SessionConfig
+            from hule_viz.plant_config import make_plant_config
+
+            cfg = SessionConfig()
+            cfg.plant = make_plant_config(args.plant)
+            settings = zwidth.settings_for_session(cfg)
+        out, _ = grid(settings, args.workers, interval_points=args.checks,
                       batch=args.batch)  # fmt: skip
         if args.write:
             write(out)

@@ -47,3 +47,25 @@ def test_a_batch_of_trials_equals_the_trials_one_by_one() -> None:
         )  # fmt: skip
         assert a.extra["f_max"] == b.extra["f_max"]
         assert b.extra["batched"] == 1.0
+
+
+def test_the_queue_hands_out_the_most_urgent_trials_first() -> None:
+    """A pool's free worker gets a search's trial before a check's, a check's before a
+    look-ahead's, and trials of one priority in the order they were asked for."""
+    from hule_viz.analysis.zwidth.batched import TrialQueue
+
+    q = TrialQueue()
+    s = SETTINGS.resolved()
+    both = frozenset(("passive", "stable"))
+    futs = {
+        name: q.add(s, ("mass", 0.56, k, both), priority)
+        for name, k, priority in (
+            ("look-ahead", 1.0, 2), ("check", 2.0, 1), ("search", 3.0, 0), ("search2", 4.0, 0),
+            ("dropped", 5.0, 0),
+        )
+    }  # fmt: skip
+    futs["dropped"].cancel()
+    got = [spec[2] for _, spec, _ in q.take(3)]
+    assert got == [3.0, 4.0, 2.0]
+    assert [spec[2] for _, spec, _ in q.take(5)] == [1.0]
+    assert len(q) == 0

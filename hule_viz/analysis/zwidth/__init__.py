@@ -9,7 +9,8 @@ Modules: :mod:`.settings` (grids, search settings), :mod:`.trial` (one trial and
 verdicts), :mod:`.search` (bracketing and bisection per value), :mod:`.executor` (where trials
 run), :mod:`.scheduler` (the sweep's event loop), :mod:`.checks` (interval checks),
 :mod:`.eps` (tolerance study), :mod:`.cache`, :mod:`.report` (JSON, CSV, table, figure),
-:mod:`.sweep` (:func:`run_zwidth`, the entry point).
+:mod:`.sweep` (:func:`run_zwidth`, the entry point; :func:`run_zwidth_many` for several
+elements in one sweep).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from .settings import (
     default_controller,
     parse_values,
 )
-from .sweep import run_zwidth, run_zwidth_session, settings_for_session
+from .sweep import run_zwidth, run_zwidth_many, run_zwidth_session, settings_for_session
 from .trial import TrialResult, precontact_session, run_trial
 
 __all__ = [
@@ -73,6 +74,7 @@ __all__ = [
     "run_sweeps",
     "run_trial",
     "run_zwidth",
+    "run_zwidth_many",
     "run_zwidth_session",
     "settings_for_session",
     "write_outputs",

@@ -32,17 +32,20 @@ from .trial import (
     trial_session,
 )
 
-__all__ = ["Spec", "TrialQueue", "batch_job", "run_trials"]
+__all__ = ["Spec", "TrialQueue", "batch_job", "on_done", "run_trials"]
 
 Spec = tuple[str, float, float, frozenset[str]]
 """A trial of a batch: (element, value, k_e [N/m], verdicts needed)."""
 
 
-def run_trials(s: ZwidthSettings, specs: Sequence[Spec], threads: int = 1) -> list[TrialResult]:
+def run_trials(
+    s: ZwidthSettings, specs: Sequence[Spec], threads: int = 1, mode: str = "auto"
+) -> list[TrialResult]:
     """The trials ``specs`` of resolved settings ``s``, batched where they can be.
 
-    threads: MuJoCo threads of the batch. Each result's ``wall_time_s`` and ``cpu_s`` are its
-    batch's divided by the batch size.
+    threads: MuJoCo threads of the batch's threads mode; mode: the engine's mode
+    (:func:`hule_viz.batch.run_sessions`: auto, fused, threads; the same results). Each
+    result's ``wall_time_s`` and ``cpu_s`` are its batch's divided by the batch size.
     """
     if s.model == "paddle" or not s.snapshot:
         return [run_trial(s, *spec) for spec in specs]
@@ -53,14 +56,14 @@ def run_trials(s: ZwidthSettings, specs: Sequence[Spec], threads: int = 1) -> li
     if early:  # these stop early one by one; the rest run as a batch
         rest = [spec for i, spec in enumerate(specs) if i not in early]
         done = dict(zip(early, (run_trial(s, *specs[i]) for i in early), strict=True))
-        batched = iter(run_trials(s, rest, threads) if rest else [])
+        batched = iter(run_trials(s, rest, threads, mode) if rest else [])
         return [done[i] if i in done else next(batched) for i in range(len(specs))]
     from hule_viz.batch import run_sessions
 
     t0 = time.perf_counter()
     sessions = [trial_session(s, el, v, k, base) for el, v, k, _ in specs]
     setup = (time.perf_counter() - t0) / max(1, len(specs))
-    outcomes = run_sessions(sessions, threads=threads)
+    outcomes = run_sessions(sessions, threads=threads, mode=mode)
     out = []
     for x, o, (el, v, k, _) in zip(sessions, outcomes, specs, strict=True):
         r = trial_result(x, x.summary(), el, v, k, o.wall_time_s + setup, o.cpu_s)
@@ -69,27 +72,44 @@ def run_trials(s: ZwidthSettings, specs: Sequence[Spec], threads: int = 1) -> li
     return out
 
 
-def batch_job(sd: dict[str, Any], specs: list[Spec], threads: int = 1) -> list[TrialResult]:
+def batch_job(
+    sd: dict[str, Any], specs: list[Spec], threads: int = 1, mode: str = "auto"
+) -> list[TrialResult]:
     """:func:`run_trials` from plain data (picklable for a worker process or a cluster node)."""
     sd = dict(sd)
     if isinstance(sd.get("criteria"), list):
         sd["criteria"] = tuple(sd["criteria"])
-    return run_trials(ZwidthSettings(**sd), specs, threads)
+    return run_trials(ZwidthSettings(**sd), specs, threads, mode)
 
 
 class TrialQueue:
-    """Trials submitted since the last :meth:`flush`, handed out in batches by settings."""
+    """Trials submitted and not yet handed out: in batches by settings (:meth:`flush`), or the
+    most urgent first (:meth:`take`: by priority, then in the order submitted)."""
 
     def __init__(self) -> None:
         self._items: list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]] = []
+        self._rank: dict[int, tuple[int, int]] = {}  # id(future) -> (priority, sequence)
+        self._seq = 0
 
     def __len__(self) -> int:
         return len(self._items)
 
-    def add(self, s: ZwidthSettings, spec: Spec) -> cf.Future[TrialResult]:
+    def add(self, s: ZwidthSettings, spec: Spec, priority: int = 0) -> cf.Future[TrialResult]:
+        """Queue a trial; priority: 0 first (a search waits for it), higher later."""
         fut: cf.Future[TrialResult] = cf.Future()
         self._items.append((s, spec, fut))
+        self._rank[id(fut)] = (priority, self._seq)
+        self._seq += 1
         return fut
+
+    def take(self, k: int) -> list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]:
+        """Remove and return the ``k`` most urgent trials still wanted (not cancelled)."""
+        self._items = [it for it in self._items if not it[2].cancelled()]
+        self._items.sort(key=lambda it: self._rank[id(it[2])])
+        out, self._items = self._items[:k], self._items[k:]
+        for it in out:
+            del self._rank[id(it[2])]
+        return out
 
     def flush(
         self,
@@ -102,6 +122,7 @@ class TrialQueue:
         """
         items = [it for it in self._items if not it[2].cancelled()]
         self._items = []
+        self._rank.clear()
         groups: dict[str, list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]] = {}
         for it in items:
             groups.setdefault(settings_key(it[0]), []).append(it)
@@ -116,10 +137,11 @@ class TrialQueue:
                     continue
                 job = run(s, specs)
                 assert job is not None
-                job.add_done_callback(functools.partial(_on_done, futs))
+                job.add_done_callback(functools.partial(on_done, futs))
 
 
-def _on_done(futs: list[cf.Future[TrialResult]], job: cf.Future[list[TrialResult]]) -> None:
+def on_done(futs: list[cf.Future[TrialResult]], job: cf.Future[list[TrialResult]]) -> None:
+    """Hand a finished batch job's results (or its error) to the trials' futures."""
     _deliver(futs, _outcome(job))
 
 

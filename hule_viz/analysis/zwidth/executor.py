@@ -3,21 +3,25 @@
 An executor takes trials (settings, element, value, k_e, the verdicts needed) and returns a
 :class:`concurrent.futures.Future` of the :class:`~.trial.TrialResult`. Each value's search
 depends only on its own trials, so the results are identical whatever the executor and the
-number of workers. With ``batch`` the trials submitted between two waits of the sweep are
-queued and run as lockstep batches (:mod:`.batched`) when the sweep calls ``flush()``: one
-batch in this process, or one per worker process.
+number of workers. With ``batch`` the trials are queued and run by the lockstep engine
+(:mod:`.batched`, :mod:`hule_viz.batch`) when the sweep calls ``flush()``: in this process, the
+queued trials as one batch; in a pool, one trial per free worker, the most urgent first (a
+search's trial before an interval check, a check before a look-ahead). The engine's fused mode
+costs the same CPU per trial at any batch size (``docs/zwidth.md``), so a worker gains nothing
+by waiting for a batch to fill and every result comes back as soon as its trial ends.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import functools
 import logging
 import multiprocessing
 import os
 from typing import Any, Protocol
 
-from .batched import TrialQueue, batch_job, run_trials
+from .batched import TrialQueue, batch_job, on_done, run_trials
 from .settings import ZwidthSettings
 from .trial import TrialResult, run_trial
 
@@ -25,7 +29,11 @@ __all__ = ["Executor", "LocalExecutor", "trial_job"]
 
 
 class Executor(Protocol):
-    """Runs trials; :meth:`close` cancels what has not started and releases the workers."""
+    """Runs trials; :meth:`close` cancels what has not started and releases the workers.
+
+    An executor with a true ``prioritized`` attribute also takes ``priority`` (keyword) in
+    :meth:`submit`: 0 for a trial a search waits for, 1 an interval check, 2 a look-ahead.
+    """
 
     workers: int
 
@@ -55,15 +63,24 @@ def trial_job(
 class LocalExecutor:
     """Trials in this process (workers <= 1) or in a pool of spawned processes.
 
-    batch: queue the trials and run them as lockstep batches at :meth:`flush` (the same
-    results; ``threads``: MuJoCo threads per batch).
+    batch: queue the trials and run them through the lockstep engine at :meth:`flush` (the
+    same results; ``mode``: the engine's mode, ``threads``: MuJoCo threads of its threads
+    mode). Trials are handed out by ``priority`` (``submit``), so a worker never idles while a
+    search waits.
     """
 
-    def __init__(self, workers: int = 1, *, batch: bool = False, threads: int = 1) -> None:
+    prioritized = True
+    """``submit`` takes ``priority`` (the sweep's scheduler passes it)."""
+
+    def __init__(
+        self, workers: int = 1, *, batch: bool = False, threads: int = 1, mode: str = "auto"
+    ) -> None:
         self.workers = max(1, int(workers))
         self.batch = batch
         self.threads = max(1, int(threads))
+        self.mode = mode  # the lockstep engine's mode (hule_viz.batch.run_sessions)
         self._queue = TrialQueue()
+        self._jobs: list[cf.Future[Any]] = []  # jobs handed to the pool, maybe unfinished
         self.pool: cf.ProcessPoolExecutor | None = None
         if self.workers > 1:
             # one BLAS thread per worker: the machine's cores are the workers
@@ -75,10 +92,17 @@ class LocalExecutor:
             )  # fmt: skip
 
     def submit(
-        self, s: ZwidthSettings, element: str, value: float, k_e: float, need: frozenset[str]
+        self,
+        s: ZwidthSettings,
+        element: str,
+        value: float,
+        k_e: float,
+        need: frozenset[str],
+        priority: int = 0,
     ) -> cf.Future[TrialResult]:
+        """A trial; ``priority`` orders the queue of the batch mode (0: most urgent)."""
         if self.batch:
-            return self._queue.add(s, (element, value, k_e, need))
+            return self._queue.add(s, (element, value, k_e, need), priority)
         if self.pool is None:
             fut: cf.Future[TrialResult] = cf.Future()
             try:
@@ -90,15 +114,22 @@ class LocalExecutor:
         return self.pool.submit(trial_job, sd, element, value, k_e, need)
 
     def flush(self) -> None:
-        """Run (or hand to the workers) the batches of the trials queued since the last call."""
+        """Run the queued trials (in this process: all, as one batch) or hand the most urgent
+        to the free workers (one trial each)."""
         if self.pool is None:
-            self._queue.flush(1, _no_pool, lambda s, specs: run_trials(s, specs, self.threads))
+            self._queue.flush(
+                1, _no_pool, lambda s, specs: run_trials(s, specs, self.threads, self.mode)
+            )
             return
-        pool = self.pool
-        self._queue.flush(
-            self.workers,
-            lambda s, specs: pool.submit(batch_job, dataclasses.asdict(s), specs, self.threads),
-        )
+        self._jobs = [j for j in self._jobs if not j.done()]
+        free = self.workers - len(self._jobs)
+        for s, spec, fut in self._queue.take(max(0, free)):
+            if not fut.set_running_or_notify_cancel():  # running: no longer cancellable
+                continue
+            sd = dataclasses.asdict(s)
+            job = self.pool.submit(batch_job, sd, [spec], self.threads, self.mode)
+            job.add_done_callback(functools.partial(on_done, [fut]))
+            self._jobs.append(job)
 
     def close(self) -> None:
         if self.pool is not None:  # trials under way (look-ahead ones) finish in the background

@@ -75,9 +75,12 @@ def run_sweeps(
     the interval-check trials (:mod:`.checks`) once the search is done. lookahead: while a
     criterion waits for its verdict at k_e, also run the k_e it would ask next after either
     verdict, that many levels deep (:meth:`.search.Searcher.lookahead`; None: the executor's
-    ``lookahead``, 1 on dask, 0 locally: on 2 local cores the wasted half costs more than the
-    bigger batches save, ``docs/zwidth.md``). It changes no result: a criterion learns only
-    from the k_e it asks for, and a trial's verdicts do not depend on when it ran.
+    ``lookahead``, 1 on dask, 0 locally: on 2 local cores a look-ahead trial on an idle worker
+    still delays the next real one, ``docs/zwidth.md``). It changes no result: a criterion
+    learns only from the k_e it asks for, and a trial's verdicts do not depend on when it ran.
+    With an executor that takes priorities (``prioritized``), a search's trials go first, then
+    the interval checks, then the look-ahead ones, and queued look-ahead trials that no search
+    will ask for any more are dropped.
     """
     s = s.resolved().validate()
     t0 = time.perf_counter()
@@ -92,6 +95,15 @@ def run_sweeps(
     runner = executor if executor is not None else LocalExecutor(workers, batch=batch)
     if lookahead is None:  # the executor's choice: 1 on a dask cluster (idle workers), else 0
         lookahead = int(getattr(runner, "lookahead", 0))
+    ranked = bool(getattr(runner, "prioritized", False))  # submit takes a priority
+    wanted: set[tuple[_Key, str]] = set()  # look-ahead trials the searches still want
+
+    def submit(el: str, val: float, k: float, need: frozenset[str], priority: int) -> Any:
+        """A trial for the executor: priority 0 for a search, 1 a check, 2 a look-ahead."""
+        if ranked:
+            return runner.submit(s, el, val, k, need, priority=priority)  # type: ignore[call-arg]
+        return runner.submit(s, el, val, k, need)
+
     # future -> (physical trial key, criteria asked, subscribers: a Searcher or a check key)
     flying: dict[cf.Future[TrialResult], tuple[_Key, set[str], list[Any]]] = {}
     done_trials = 0
@@ -127,19 +139,21 @@ def run_sweeps(
                     subs.append(sub)
                 need = frozenset(need - asked)
         if need:
-            flying[runner.submit(s, el, val, k, need)] = (key, delivers(need), [sub])
+            priority = 0 if isinstance(sub, Searcher) else 1
+            flying[submit(el, val, k, need, priority)] = (key, delivers(need), [sub])
         return None
 
     def speculate(el: str, val: float, k: float, c: str) -> None:
         """Run a trial nobody asked for yet (a look-ahead k_e), unless known or in flight."""
         key = (*physical(el, val), k)
+        wanted.add((key, c))
         have = known.get(key)
         if have is not None and getattr(have, c) is not None:
             return
         if any(k2 == key and c in asked for k2, asked, _ in flying.values()):
             return
         need = frozenset((c,))
-        flying[runner.submit(s, el, val, k, need)] = (key, delivers(need), [])
+        flying[submit(el, val, k, need, 2)] = (key, delivers(need), [])
 
     def activate(chain: list[Searcher], i: int) -> None:
         for c in s.criteria:
@@ -182,10 +196,15 @@ def run_sweeps(
                     checks[key]["trials"][k] = r
 
     def advance_all() -> None:
+        wanted.clear()
         for chain in chains.values():
             for i, x in enumerate(chain):
                 activate(chain, i)
                 feed(x)
+        if ranked:  # drop the queued look-ahead trials no search will ask for any more
+            for fut, (key, asked, subs) in list(flying.items()):
+                if not subs and not any((key, c) in wanted for c in asked) and fut.cancel():
+                    del flying[fut]
 
     def finish(fut: cf.Future[TrialResult]) -> None:
         nonlocal done_trials

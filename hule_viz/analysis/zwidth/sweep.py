@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,13 @@ from .scheduler import CancelFlag, run_sweeps
 from .settings import ELEMENT_PARAM, PAPER_VALUES, ZwidthSettings
 from .trial import TrialResult
 
-__all__ = ["PointCallback", "run_zwidth", "run_zwidth_session", "settings_for_session"]
+__all__ = [
+    "PointCallback",
+    "run_zwidth",
+    "run_zwidth_many",
+    "run_zwidth_session",
+    "settings_for_session",
+]
 
 PointCallback = Callable[[float, float | None, float | None], None]
 """on_point(element value, k_max [N/m] (passive), k_max_stable [N/m]); None: not searched."""
@@ -63,48 +69,100 @@ def run_zwidth(
     Raises:
         ParamError: a bad element, model, value list or t_f.
     """
-    if element not in ELEMENT_PARAM:
-        raise ParamError("element", f"must be one of {', '.join(ELEMENT_PARAM)}; got {element!r}")
-    if model == "paddle" and element == "tdpa":
-        raise ParamError("element", "tdpa is not available on the paddle model")
+
+    def point(_element: str, value: float, k: float | None, ks: float | None) -> None:
+        assert on_point is not None
+        on_point(value, k, ks)
+
+    return run_zwidth_many(
+        {element: values}, model, t_f, workers, progress, controller=controller,
+        use_cache=use_cache, interval_points=interval_points, settings=settings,
+        on_trial=on_trial, on_point=None if on_point is None else point, cancel=cancel,
+        executor=executor, cache_dir=cache_dir, batch=batch, lookahead=lookahead,
+    )[element]  # fmt: skip
+
+
+def run_zwidth_many(
+    elements: Mapping[str, list[float] | None],
+    model: str = "hule7",
+    t_f: float = 5.0,
+    workers: int = 1,
+    progress: Callable[[float], None] | None = None,
+    *,
+    controller: str = "",
+    use_cache: bool = True,
+    interval_points: int = 3,
+    settings: ZwidthSettings | None = None,
+    on_trial: Callable[[TrialResult], None] | None = None,
+    on_point: Callable[[str, float, float | None, float | None], None] | None = None,
+    cancel: CancelFlag | None = None,
+    executor: Executor | None = None,
+    cache_dir: Path | None = None,
+    batch: bool = True,
+    lookahead: int | None = None,
+) -> dict[str, dict[str, Any]]:
+    """:func:`run_zwidth` of several elements (element -> values, None = the paper's grid) in
+    one sweep: one pool of workers, and the value 0 searched once (it is the same experiment
+    for every element). Each element is cached under its own key, the key (and the points) of
+    :func:`run_zwidth` of that element alone; the ones found there are not recomputed.
+    on_point: (element, value, k_max, k_max_stable). Returns element -> result.
+    """
+    if not elements:
+        raise ParamError("element", "no element to sweep")
+    jobs: dict[str, list[float]] = {}
+    for element, values in elements.items():
+        if element not in ELEMENT_PARAM:
+            raise ParamError(
+                "element", f"must be one of {', '.join(ELEMENT_PARAM)}; got {element!r}"
+            )
+        if model == "paddle" and element == "tdpa":
+            raise ParamError("element", "tdpa is not available on the paddle model")
+        jobs[element] = (
+            list(PAPER_VALUES[element]) if values is None else [float(v) for v in values]
+        )
     if not isinstance(workers, int) or not (1 <= workers <= 64):
         raise ParamError("workers", f"must be an integer in [1, 64]; got {workers!r}")
-    vals = list(PAPER_VALUES[element]) if values is None else [float(v) for v in values]
     base = settings or ZwidthSettings()
     s = dataclasses.replace(
         base, model=model, t_f=float(t_f), controller=controller or base.controller
     )
     s = s.resolved().validate()
-    key = params_key(s, element, vals)
+    keys = {el: params_key(s, el, vals) for el, vals in jobs.items()}
+    out: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
-    if use_cache:
-        hit = cache_load(key, write_dir=cache_dir)
-        if hit is not None:
-            hit = dict(hit)
-            hit["cache"] = "hit"
-            hit["compute_wall_time_s"] = hit.get("wall_time_s")
-            hit["wall_time_s"] = time.perf_counter() - t0
-            hit["workers"] = workers
-            if on_point is not None:
-                for p in hit["points"]:
-                    on_point(float(p["value"]), p.get("k_max"), p.get("k_max_stable"))
-            if progress is not None:
-                progress(1.0)
-            return hit
+    for el in jobs:
+        hit = cache_load(keys[el], write_dir=cache_dir) if use_cache else None
+        if hit is None:
+            continue
+        hit = dict(hit)
+        hit["cache"] = "hit"
+        hit["compute_wall_time_s"] = hit.get("wall_time_s")
+        hit["wall_time_s"] = time.perf_counter() - t0
+        hit["workers"] = workers
+        if on_point is not None:
+            for p in hit["points"]:
+                on_point(el, float(p["value"]), p.get("k_max"), p.get("k_max_stable"))
+        out[el] = hit
+    todo = {el: vals for el, vals in jobs.items() if el not in out}
+    if todo:
 
-    def point(_element: str, p: dict[str, Any]) -> None:
-        assert on_point is not None
-        on_point(float(p["value"]), p.get("k_max"), p.get("k_max_stable"))
+        def point(element: str, p: dict[str, Any]) -> None:
+            assert on_point is not None
+            on_point(element, float(p["value"]), p.get("k_max"), p.get("k_max_stable"))
 
-    result = run_sweeps(
-        s, {element: vals}, workers=workers, progress=progress, interval_points=interval_points,
-        on_trial=on_trial, on_point=None if on_point is None else point, cancel=cancel,
-        executor=executor, batch=batch, lookahead=lookahead,
-    )[element]  # fmt: skip
-    result["cache"] = "miss"
-    result["workers"] = workers
-    result["cache_file"] = str(cache_store(key, result, cache_dir))
-    return result
+        computed = run_sweeps(
+            s, todo, workers=workers, progress=progress, interval_points=interval_points,
+            on_trial=on_trial, on_point=None if on_point is None else point, cancel=cancel,
+            executor=executor, batch=batch, lookahead=lookahead,
+        )  # fmt: skip
+        for el, result in computed.items():
+            result["cache"] = "miss"
+            result["workers"] = workers
+            result["cache_file"] = str(cache_store(keys[el], result, cache_dir))
+            out[el] = result
+    elif progress is not None:
+        progress(1.0)
+    return {el: out[el] for el in jobs}
 
 
 def settings_for_session(cfg: SessionConfig, base: ZwidthSettings | None = None) -> ZwidthSettings:
