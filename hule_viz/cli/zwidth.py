@@ -24,6 +24,8 @@ __all__ = ["add_sweep_args", "make_executor", "register"]
 
 _SWEPT = {"k_e": "--ke", "b_e": "--be", "m_d": "--md"}
 """Session flags the sweep sets itself."""
+_ELEMENTS = ("damping", "mass", "tdpa")
+"""Elements with a Z-width sweep."""
 
 
 def register(sub: Any) -> None:
@@ -42,6 +44,11 @@ def register(sub: Any) -> None:
         type=int,
         default=None,
         help="number of element values at which the passive set is checked to be an interval",
+    )
+    p.add_argument(
+        "--elements",
+        help="several elements in one sweep, comma separated (damping,mass): one pool of"
+        " workers, the value 0 searched once, each element cached as its own sweep",
     )
     p.add_argument("--out", help="directory for JSON, CSV and PNG")
     p.add_argument("--json", action="store_true")
@@ -137,9 +144,31 @@ def sweep_config(args: argparse.Namespace) -> tuple[str, Any]:
     if given.get("scenario", "wall") != "wall":
         raise ParamError("scenario", "the Z-width trial is the wall scenario")
     element = str(given.get("element") or "mass")
-    if element not in ("damping", "mass", "tdpa"):
-        raise ParamError("element", f"must be one of damping, mass, tdpa; got {element!r}")
+    _check_element("element", element)
     return element, session_config(args)
+
+
+def _check_element(name: str, element: str) -> None:
+    if element not in _ELEMENTS:
+        raise ParamError(name, f"must be one of {', '.join(_ELEMENTS)}; got {element!r}")
+
+
+def sweep_elements(args: argparse.Namespace, element: str) -> list[str]:
+    """The elements of the sweep: ``--elements a,b`` (each once, in order), else ``element``.
+
+    Raises:
+        ParamError: an empty list or an element without a sweep (named ``elements``).
+    """
+    if not getattr(args, "elements", None):
+        return [element]
+    out: list[str] = []
+    for el in (e.strip() for e in str(args.elements).split(",")):
+        _check_element("elements", el)
+        if el not in out:
+            out.append(el)
+    if not out:
+        raise ParamError("elements", "must list at least one of " + ", ".join(_ELEMENTS))
+    return out
 
 
 def cli_zwidth(args: argparse.Namespace) -> int:
@@ -148,19 +177,22 @@ def cli_zwidth(args: argparse.Namespace) -> int:
         ZwidthSettings,
         format_result,
         parse_values,
-        run_zwidth_session,
+        run_zwidth_many,
+        settings_for_session,
         write_outputs,
     )
 
     element, cfg = sweep_config(args)
-    values = parse_values(args.values, element)
-    settings = ZwidthSettings(eps_fraction=-1.0 if args.eps is None else float(args.eps))
+    elements = sweep_elements(args, element)
+    jobs = {el: parse_values(args.values, el) for el in elements}
+    base = ZwidthSettings(eps_fraction=-1.0 if args.eps is None else float(args.eps))
+    s = settings_for_session(cfg, base)
     executor = make_executor(args)
-    bar = _Bar(f"zwidth {element}", enabled=not args.json)
+    bar = _Bar(f"zwidth {','.join(elements)}", enabled=not args.json)
     try:
-        result = run_zwidth_session(
-            cfg, element, values, settings=settings, workers=int(args.workers or 1),
-            progress=bar, use_cache=not args.no_cache,
+        results = run_zwidth_many(
+            jobs, model=s.model, t_f=s.t_f, controller=s.controller, settings=s,
+            workers=int(args.workers or 1), progress=bar, use_cache=not args.no_cache,
             interval_points=3 if args.checks is None else int(args.checks),
             cache_dir=None if args.cache_dir is None else Path(args.cache_dir), executor=executor,
             lookahead=args.lookahead,
@@ -169,10 +201,12 @@ def cli_zwidth(args: argparse.Namespace) -> int:
         bar.bar.close()
         if executor is not None:
             executor.close()
-    if args.out:
-        result["files"] = write_outputs(result, Path(args.out))
+    for result in results.values():
+        if args.out:
+            result["files"] = write_outputs(result, Path(args.out))
     if args.json:
-        print(json.dumps(to_json(result)))
+        one = len(elements) == 1 and not args.elements
+        print(json.dumps(to_json(results[element] if one else {"results": results})))
     else:
-        print(format_result(result))
+        print("\n\n".join(format_result(r) for r in results.values()))
     return 0
