@@ -61,8 +61,10 @@ def cache_dir(*parts: str) -> Path:
     Created on demand. Bundled read-only results are under :func:`asset_path`.
     """
     root = os.environ.get("HULE_VIZ_CACHE")
-    base = Path(root) if root else (
-        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hule_viz"
+    base = (
+        Path(root)
+        if root
+        else (Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hule_viz")
     )
     path = base.joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)

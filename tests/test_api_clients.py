@@ -28,8 +28,7 @@ def test_sandboxes_are_listed_as_live_sessions_with_independent_parameters(
 ) -> None:
     boxes = _Sandboxes()
     runtimes = [
-        LiveRuntime(Session(SessionConfig(t_reg=0.2, t_f=1.0)), start_paused=True)
-        for _ in range(2)
+        LiveRuntime(Session(SessionConfig(t_reg=0.2, t_f=1.0)), start_paused=True) for _ in range(2)
     ]
     for rt in runtimes:
         rt.start()

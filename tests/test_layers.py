@@ -73,9 +73,7 @@ def module_name(path: Path, root: Path = ROOT) -> str:
 def discover(root: Path = ROOT) -> dict[str, Path]:
     """Every module of the package: dotted name -> file."""
     return {
-        module_name(p, root): p
-        for p in sorted(root.rglob("*.py"))
-        if "__pycache__" not in p.parts
+        module_name(p, root): p for p in sorted(root.rglob("*.py")) if "__pycache__" not in p.parts
     }
 
 

@@ -10,8 +10,18 @@ from hule_viz.params import ParamError, validate_param, validate_params
 
 @pytest.mark.parametrize(
     ("name", "value"),
-    [("k_e", -1.0), ("k_e", math.nan), ("k_e", math.inf), ("k_e", 1e9), ("b_e", "x"),
-     ("m_d", True), ("K_d", [1, 2, 3]), ("B_d", [0.0] * 6), ("element", "foam"), ("zz", 1.0)],
+    [
+        ("k_e", -1.0),
+        ("k_e", math.nan),
+        ("k_e", math.inf),
+        ("k_e", 1e9),
+        ("b_e", "x"),
+        ("m_d", True),
+        ("K_d", [1, 2, 3]),
+        ("B_d", [0.0] * 6),
+        ("element", "foam"),
+        ("zz", 1.0),
+    ],
 )
 def test_bad_values_name_the_parameter(name: str, value: object) -> None:
     with pytest.raises(ParamError) as info:

@@ -24,10 +24,17 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--port", type=int, default=8080, help="Viser page port")
     p.add_argument("--api-port", type=int, default=8000, help="HTTP API port (0 = no API)")
-    p.add_argument("--per-client", action="store_true",
-                   help="a sandbox per browser: each gets its own live session and loop")
-    p.add_argument("--max-clients", type=int, default=4,
-                   help="most sandboxes at once with --per-client, range [1, 64] (default 4)")
+    p.add_argument(
+        "--per-client",
+        action="store_true",
+        help="a sandbox per browser: each gets its own live session and loop",
+    )
+    p.add_argument(
+        "--max-clients",
+        type=int,
+        default=4,
+        help="most sandboxes at once with --per-client, range [1, 64] (default 4)",
+    )
     add_plant_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cli_serve)

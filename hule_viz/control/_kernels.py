@@ -349,22 +349,9 @@ def vdc_step(  # type: ignore[no-untyped-def]
 ):
     """chain_kinematics + vdc_forces in one compiled call: (tau_a_r, e_V, s_B)."""
     return vdc_step_cut(
-        q,
-        qd,
-        qd_r,
-        qdd_r,
-        phi,
-        int_eV,
-        K_D,
-        K_I,
-        f_d,
-        x_ee,
-        g0,
-        place_R,
-        place_p,
-        axes,
+        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes,
         np.empty((0, KIN_COLS)),
-    )
+    )  # fmt: skip
 
 
 @njit(cache=True, fastmath=False)
