@@ -464,7 +464,10 @@ def test_ring_window_longer_than_the_ring_gives_the_newest_readable_rows() -> No
     assert len(got) == ring.readable == 126
     assert got[-1] == 999.0 and np.all(np.diff(got) == 1.0)
 
-    # a writer that keeps writing while a reader asks for everything: never an empty window
+    # a writer that keeps writing while a reader asks for everything: never an empty window.
+    # It yields the interpreter after each row (the live writer is a 1 kHz loop in another
+    # process): without that, one thread switch can let it lap this 128-row ring many times
+    # between the reader's two looks at the counter, which no margin covers.
     stop = threading.Event()
 
     def write() -> None:
@@ -472,6 +475,7 @@ def test_ring_window_longer_than_the_ring_gives_the_newest_readable_rows() -> No
         while not stop.is_set():
             ring.push2(float(i), 0.0)
             i += 1
+            time.sleep(0)
 
     th = threading.Thread(target=write)
     th.start()

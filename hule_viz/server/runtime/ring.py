@@ -95,13 +95,16 @@ class Ring:
     def last(self, rows: int, stride: int = 1) -> np.ndarray:
         """A copy of the last ``rows`` rows of the episode (at most :attr:`readable`), every
         ``stride``-th, newest kept."""
-        for _ in range(4):
+        for attempt in range(4):
             n, start = self.n, self.start
             lo = max(start, n - rows, n - self.readable)
             # align to the newest row so decimated windows end at the latest sample
             lo += (n - 1 - lo) % stride if n > lo else 0
-            idx = np.arange(lo, n, stride) % self.cap
-            out = self.buf[idx]
-            if self.n - lo < self.cap:
+            rows_at = np.arange(lo, n, stride)
+            out = self.buf[rows_at % self.cap]
+            n2 = self.n  # the writer is at row n2 now: rows up to n2 - cap may be overwritten
+            if n2 - lo < self.cap:
                 return out
+            if attempt == 3:  # a writer that laps the margin every time: the rows still intact
+                return out[rows_at > n2 - self.cap]
         return np.zeros((0, self.buf.shape[1]))
