@@ -131,7 +131,8 @@ def test_two_browsers_drive_two_independent_sessions(
             a.close()
             assert _wait(lambda: any(s["state"] == "leaving" for s in manager.sessions()), 10)
             assert _wait(lambda: manager.get(sid_a) is None, 10 + GRACE_S)
-            assert not rt_a.running
+            # the slot leaves the registry first, then its loop is stopped (ClientSessions.reap)
+            assert _wait(lambda: not rt_a.running, 10)
             c.get_by_text("You drive your own session").first.wait_for(timeout=60_000)
             assert manager.waiting == 0
             new = [s["id"] for s in manager.sessions() if s["id"] not in ids]
