@@ -11,7 +11,7 @@ reference table lacks) and then handles that period exactly as the thread-pool l
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -67,18 +67,15 @@ class FusedLoop:
     rows: np.ndarray
     limits_on: np.ndarray
 
-    # the thread-pool loop's handlers (hule_viz.batch.engine._Lockstep)
-    def _flush(self, i: int) -> None:
-        raise NotImplementedError
+    if TYPE_CHECKING:  # the thread-pool loop's handlers, defined by hule_viz.batch.engine
 
-    def _references(self, active: np.ndarray) -> None:
-        raise NotImplementedError
+        def _flush(self, i: int) -> None: ...
 
-    def _events(self, active: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        def _references(self, active: np.ndarray) -> None: ...
 
-    def _guard_limits(self, active: np.ndarray) -> None:
-        raise NotImplementedError
+        def _events(self, active: np.ndarray) -> np.ndarray: ...
+
+        def _guard_limits(self, active: np.ndarray) -> None: ...
 
     def _bind_fused(self) -> None:
         """Stacked copies of the MuJoCo fields the kernel reads, and every trial's addresses."""
