@@ -33,6 +33,7 @@ import copy
 import functools
 import hashlib
 import logging
+import re
 import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -97,9 +98,13 @@ def _xml_path(name: str) -> Path:
     return path
 
 
+_XML_COMMENT = re.compile(rb"<!--.*?-->", re.DOTALL)
+
+
 def model_file_hash(name: str) -> str:
-    """SHA-256 (hex) of the model's XML file, to tie recordings and results to a model version."""
-    return hashlib.sha256(_xml_path(name).read_bytes()).hexdigest()
+    """SHA-256 (hex) of the model's XML file without its comments, to tie recordings and results
+    to a model version (an edit of a comment changes no number of the model, so not its hash)."""
+    return hashlib.sha256(_XML_COMMENT.sub(b"", _xml_path(name).read_bytes())).hexdigest()
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

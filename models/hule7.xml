@@ -26,7 +26,7 @@
 <mujoco model="hule7">
   <compiler angle="degree" autolimits="true" inertiafromgeom="auto"/>
 
-  <!-- timestep 1e-4 s: physics at 10 kHz, 10x the 1 kHz control rate (THEORY sec. 5).
+  <!-- timestep 1e-4 s: physics at 10 kHz, 10x the 1 kHz control rate (docs/theory.md, "Sampled-data plant").
        implicitfast integrates joint damping implicitly. Gravity: standard 9.81 m/s^2. -->
   <option timestep="0.0001" integrator="implicitfast" gravity="0 0 -9.81">
     <flag contact="disable"/>

@@ -1,6 +1,6 @@
 <!--
-  paddle: a 1-DoF haptic device for closed-form checks (THEORY sec. 5: Colgate & Schenkel
-  passivity bound, Gil et al. / Hulin et al. stability bound).
+  paddle: a 1-DoF haptic device for closed-form checks (docs/theory.md, "Closed forms":
+  Colgate & Schenkel passivity bound, Gil et al. / Hulin et al. stability bound).
 
   One slide joint "x" along world z, mass m = 0.2 kg, physical viscous damping b = 1 N s/m, no
   armature, no gravity (so the closed forms apply exactly), a force motor with gear 1.
@@ -9,7 +9,7 @@
 <mujoco model="paddle">
   <compiler angle="radian" autolimits="true" inertiafromgeom="auto"/>
 
-  <!-- timestep 1e-4 s: physics at 10 kHz, 10x the 1 kHz control rate (THEORY sec. 5).
+  <!-- timestep 1e-4 s: physics at 10 kHz, 10x the 1 kHz control rate (docs/theory.md, "Sampled-data plant").
        gravity 0: the closed-form bounds assume none. -->
   <option timestep="0.0001" integrator="implicitfast" gravity="0 0 0">
     <flag contact="disable"/>
@@ -26,10 +26,10 @@
     <geom name="rail" type="cylinder" fromto="-0.04 0 -0.15  -0.04 0 0.15" size="0.006" rgba="0.5 0.52 0.56 1"/>
 
     <body name="paddle" pos="0 0 0">
-      <!-- m = 0.2 kg (THEORY sec. 5 check); rotational inertia irrelevant (one slide joint),
+      <!-- m = 0.2 kg (docs/theory.md, "Closed forms"); rotational inertia irrelevant (one slide joint),
            a solid sphere of radius 0.026 m (assumption) -->
       <inertial pos="0 0 0" mass="0.2" diaginertia="5.4e-05 5.4e-05 5.4e-05"/>
-      <!-- b = 1 N s/m (THEORY sec. 5 check), armature 0, range +-0.5 m (assumption: wide
+      <!-- b = 1 N s/m (docs/theory.md, "Closed forms"), armature 0, range +-0.5 m (assumption: wide
            enough never to be reached in the checks) -->
       <joint name="x" type="slide" axis="0 0 1" limited="true" range="-0.5 0.5"
              damping="1" armature="0" actuatorfrcrange="-1000 1000"/>

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import re
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -69,8 +71,22 @@ def test_names_and_cache() -> None:
         load_model("hule9")
 
 
-def test_file_hash(hule: RobotModel) -> None:
-    assert model_file_hash("hule7") == hashlib.sha256(hule.xml_path.read_bytes()).hexdigest()
+def test_file_hash_is_of_the_model_not_of_its_comments(
+    hule: RobotModel, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    text = hule.xml_path.read_bytes()
+    assert b"<!--" in text
+    stripped = re.sub(rb"<!--.*?-->", b"", text, flags=re.DOTALL)
+    assert model_file_hash("hule7") == hashlib.sha256(stripped).hexdigest()
+    # the same model with a comment reworded hashes the same; a changed number does not
+    import hule_viz.model as model_mod
+
+    edited = tmp_path / "hule7.xml"
+    monkeypatch.setattr(model_mod, "_xml_path", lambda name: edited)
+    edited.write_bytes(text.replace(b"<!--", b"<!-- reworded", 1))
+    assert model_file_hash("hule7") == hashlib.sha256(stripped).hexdigest()
+    edited.write_bytes(text.replace(b'timestep="0.0001"', b'timestep="0.0002"', 1))
+    assert model_file_hash("hule7") != hashlib.sha256(stripped).hexdigest()
 
 
 def test_joint_axes_and_order(hule: RobotModel) -> None:
