@@ -24,7 +24,13 @@ Targets (issue 3): VDC >= 5x real time (median <= 200 us), aim 20x (<= 50 us);
 plant + impedance >= 10x (<= 100 us). The able plant (extra rotor, cuff and current-loop states,
 dry-friction constraints): at most 1.5x the ideal plant's step, printed as "able / ideal".
 The configurations are timed interleaved, in rounds, so that a load change on a shared machine
-hits all of them alike.
+hits all of them alike; the 1-minute load average is printed before and after (at 1 or more on
+this 2-core machine another process competes and the ratios are not reliable).
+
+A second interleaved run splits the VDC session step of each profile into its physics (the
+period's ``mj_step``, timed inside the step) and the rest, and prints the ratio the able step
+would have if its rest cost what the ideal one's does: the floor that the able model's physics
+alone sets for the 1.5x target.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ import argparse
 import cProfile
 import io
 import json
+import os
 import pstats
 import sys
 import time
@@ -171,7 +178,73 @@ def time_interleaved(
     return {name: np.concatenate(v) for name, v in out.items()}
 
 
+class _TimedMujoco:
+    """``mujoco`` as the plant module sees it, with ``mj_step`` timed (the physics of a period).
+
+    Every other attribute is MuJoCo's own (looked up through ``__getattr__``: a fraction of a
+    microsecond more per period, alike for both profiles, counted in the rest).
+    """
+
+    def __init__(self) -> None:
+        self.last_ns = 0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(mujoco, name)
+
+    def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        t0 = time.perf_counter_ns()
+        mujoco.mj_step(m, d, nstep=nstep)
+        self.last_ns = time.perf_counter_ns() - t0
+
+
+def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
+    """The VDC session step of each profile split into its physics (the period's ``mj_step``,
+    timed inside the step) and the rest (sensors, kinematics, wall, controller, bookkeeping).
+
+    ``ratio_at_ideal_rest`` is the able / ideal ratio the step would have if the able plant's
+    rest cost what the ideal one's does: (rest_ideal + physics_able) / (rest_ideal +
+    physics_ideal), the floor that the able model's physics alone sets.
+    """
+    import hule_viz.sim.plant as plant_mod
+
+    timed = _TimedMujoco()
+    saved = plant_mod.mujoco
+    plant_mod.mujoco = timed  # type: ignore[assignment]
+    try:
+        stepper = {p: _session_step("vdc", True, p) for p in ("ideal", "able")}
+        for step in stepper.values():
+            for _ in range(warmup):
+                step()
+        tot: dict[str, list[float]] = {p: [] for p in stepper}
+        phys: dict[str, list[float]] = {p: [] for p in stepper}
+        clock = time.perf_counter_ns
+        for _ in range(rounds):
+            for p, step in stepper.items():
+                for _ in range(max(1, steps // rounds)):
+                    t0 = clock()
+                    step()
+                    tot[p].append((clock() - t0) * 1e-3)
+                    phys[p].append(timed.last_ns * 1e-3)
+    finally:
+        plant_mod.mujoco = saved  # type: ignore[assignment]
+    out: dict[str, Any] = {}
+    for p in stepper:
+        total, ph = np.asarray(tot[p]), np.asarray(phys[p])
+        out[p] = {
+            "median_us": float(np.median(total)),
+            "physics_median_us": float(np.median(ph)),
+            "rest_median_us": float(np.median(total - ph)),
+        }
+    i, a = out["ideal"], out["able"]
+    out["ratio"] = a["median_us"] / i["median_us"]
+    out["ratio_at_ideal_rest"] = (i["rest_median_us"] + a["physics_median_us"]) / (
+        i["rest_median_us"] + i["physics_median_us"]
+    )
+    return out
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    load_before = os.getloadavg()[0]
     ref_before = reference_workload()
     results: dict[str, dict[str, float]] = {}
     times = time_interleaved(CONFIGS, args.steps, args.warmup, args.rounds)
@@ -183,6 +256,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "realtime_factor_median": T_CONTROL / (float(np.median(us)) * 1e-6),
             "realtime_factor_mean": T_CONTROL / (float(np.mean(us)) * 1e-6),
         }
+    split = physics_split(args.steps, args.warmup, args.rounds)
     ref_after = reference_workload()
     ref = min(ref_before, ref_after)
     unit_us = ref / 1000 * 10 * 1e6  # 10 bare mj_step calls [us]
@@ -200,8 +274,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "substeps": SessionConfig().plant.substeps,
         "reference_1000_mj_step_ms": {"before": ref_before * 1e3, "after": ref_after * 1e3},
         "reference_unit_us": unit_us,
+        "load_average_1min": {"before": load_before, "after": os.getloadavg()[0]},
         "results": results,
         "able_over_ideal": able,
+        "physics_split": split,
         "targets_met": {
             "able VDC step <= 1.5 x ideal": able["plant + VDC (kernels)"] <= 1.5,
             "vdc_5x (median <= 200 us)": vdc["median_us"] <= 200.0,
@@ -231,7 +307,14 @@ def main() -> int:
         f"reference: 1000 mj_step = {r['before']:.2f} ms before, {r['after']:.2f} ms after; "
         f"unit (10 mj_step) = {res['reference_unit_us']:.1f} us"
     )
-    print(f"{res['steps']} steps after {res['warmup']} warm-up, {res['substeps']} substeps/step\n")
+    print(f"{res['steps']} steps after {res['warmup']} warm-up, {res['substeps']} substeps/step")
+    load = res["load_average_1min"]
+    busy = max(load.values()) >= 1.0
+    print(
+        f"load average (1 min) {load['before']:.2f} before, {load['after']:.2f} after"
+        + ("  ** another process shares the cores: the ratios are not reliable **" if busy else "")
+        + "\n"
+    )
     print(
         f"{'configuration':<24}{'median us':>10}{'p90 us':>9}{'mean us':>9}"
         f"{'RTF median':>12}{'RTF mean':>10}{'ref':>7}"
@@ -245,6 +328,19 @@ def main() -> int:
     print(
         "\nable / ideal (median):",
         json.dumps({k: round(v, 2) for k, v in res["able_over_ideal"].items()}),
+    )
+    sp = res["physics_split"]
+    print("\nVDC session step split (a separate interleaved run, median us):")
+    print(f"{'profile':<10}{'step':>8}{'physics':>9}{'rest':>8}")
+    for p in ("ideal", "able"):
+        v = sp[p]
+        print(
+            f"{p:<10}{v['median_us']:>8.1f}{v['physics_median_us']:>9.1f}"
+            f"{v['rest_median_us']:>8.1f}"
+        )
+    print(
+        f"able / ideal {sp['ratio']:.2f}; with the ideal plant's rest: "
+        f"{sp['ratio_at_ideal_rest']:.2f} (the floor set by the able model's physics)"
     )
     print("targets met:", json.dumps(res["targets_met"]))
     if args.profile:
