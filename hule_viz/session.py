@@ -191,11 +191,14 @@ class Session:
         self.controller.reset(Measurement(s.t, s.q, s.qd, x, R, J, J @ s.qd, s.f_h, np.zeros(6)))
 
     def _sync_wall_geom(self) -> None:
-        """Move the drawn wall (a visual plane whose position is a point of its surface)."""
+        """Move the drawn wall (a visual plane whose position is a point of its surface).
+
+        It is a geom of the plant's visual model (the physics model has no geoms).
+        """
         gid = self.robot.wall_geom_id
         if gid < 0:
             return
-        m = self.plant.m
+        m = self.plant.visual
         n = self.wall.n
         m.geom_pos[gid] = self.x_start - (float(n @ self.x_start) - self.wall.z_e) * n
         m.geom_rgba[gid][3] = 0.35 if self.wall.enabled else 0.0

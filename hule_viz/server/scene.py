@@ -172,7 +172,8 @@ class MujocoScene:
 
     Args:
         scene: the Viser scene API (``server.scene``).
-        m: the MuJoCo model (read once here).
+        m: the MuJoCo model with the geoms (a plant's visual model, :attr:`Plant.visual`;
+            read once here); :meth:`update` takes body poses of a model with the same bodies.
         root: scene-tree prefix.
         skip_geoms: geom ids not to draw (for example the wall, drawn separately).
         skip_bodies: body ids whose geoms are not drawn and whose pose is not updated.

@@ -3,6 +3,9 @@
 Built by :func:`build_device` as ``mujoco.MjSpec`` edits of the robot's own MJCF (no second
 hand-kept model file), so everything runs inside MuJoCo's C step
 (``mj_step(m, d, nstep=substeps)``). docs/device.md gives each effect's source and range.
+The physics model has no geoms and no lights (contacts are off: they only draw, and cost
+``mj_step`` their poses); the full model is kept beside it for drawing
+(:mod:`hule_viz.sim.physics_model`).
 
 - Torque (current-loop) lag tau_a [s]: each joint actuator gets ``dyntype = filterexact`` with
   time constant tau_a, torque = act, d act/dt = (u - act) / tau_a.
@@ -32,7 +35,6 @@ Per-joint quantities are given for a 60 N m joint and scaled by each joint's tor
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -41,6 +43,7 @@ import numpy as np
 
 from hule_viz.model import HAND_JOINTS, HUMAN_SEGMENTS, RobotModel
 from hule_viz.plant_config import PlantConfig
+from hule_viz.sim.physics_model import split_models
 
 __all__ = ["REFERENCE_TORQUE", "Device", "build_device", "joint_scale"]
 
@@ -55,8 +58,10 @@ class Device:
     """A plant model and where its parts live (addresses in that model)."""
 
     m: mujoco.MjModel
+    """The physics model: no geoms and no lights (:mod:`hule_viz.sim.physics_model`)."""
     rebuilt: bool
-    """False: the robot's own model (a copy), the ideal plant; True: built from a spec."""
+    """False: the robot's own model (without geoms), the ideal plant; True: built from a spec
+    with the device's edits."""
     link_qadr: np.ndarray
     """(n,) qpos addresses of the link joints (robot order)."""
     link_vadr: np.ndarray
@@ -84,6 +89,9 @@ class Device:
     grip_tendon: int
     hand_qadr: np.ndarray
     hand_vadr: np.ndarray
+    visual: mujoco.MjModel
+    """The same model with its geoms and lights, for drawing only (same bodies and ids as
+    :attr:`m`; the wall geom's position and colour are written here). Nothing steps it."""
 
 
 def joint_scale(robot: RobotModel) -> np.ndarray:
@@ -103,8 +111,10 @@ def _needs_spec(cfg: PlantConfig) -> bool:
 def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = None) -> Device:
     """The plant model for ``cfg``: the robot's own model when ideal, else MjSpec edits of it.
 
-    ``edit`` (optional) changes the spec first (the two-mass paddle of the paddle checks) and
-    forces a rebuild.
+    Either way the physics model ``m`` is compiled without geoms and lights and the full model
+    kept as ``visual`` (:func:`~hule_viz.sim.physics_model.split_models`: same numbers, same
+    trajectory to the last bit). ``edit`` (optional) changes the spec first (the two-mass
+    paddle of the paddle checks) and forces a rebuild.
     """
     src = robot.mj_model
     n = robot.n
@@ -112,9 +122,11 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
     scale = joint_scale(robot)
     fc = cfg.f_coulomb * np.asarray(robot.tau_max, dtype=float)
     fs = np.maximum(fc, cfg.f_stiction * np.asarray(robot.tau_max, dtype=float))
+    spec = mujoco.MjSpec.from_file(str(robot.xml_path))
     if not _needs_spec(cfg) and edit is None:
-        m = copy.deepcopy(src)
-        _set_hand(m, robot, cfg)
+        m, visual = split_models(spec)
+        for model in (m, visual):
+            _set_hand(model, robot, cfg)
         qadr = np.asarray(robot.qpos_adr, dtype=np.int64)
         vadr = np.asarray(robot.dof_adr, dtype=np.int64)
         return Device(
@@ -123,8 +135,8 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
             np.arange(src.nq, dtype=np.int64), np.full(n, -1, np.int64),
             robot.ee_site_id, robot.hand_site_id, robot.grip_tendon_id,
             np.asarray(robot.hand_qpos_adr, np.int64), np.asarray(robot.hand_dof_adr, np.int64),
+            visual,
         )  # fmt: skip
-    spec = mujoco.MjSpec.from_file(str(robot.xml_path))
     if edit is not None:
         edit(spec)
     compliant = cfg.k_j > 0.0
@@ -161,8 +173,9 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         _soften_cuffs(spec, src, cfg)
     for key in list(spec.keys):  # keyframes no longer match nq; the plant maps qpos itself
         spec.delete(key)
-    m = spec.compile()
-    _set_hand(m, robot, cfg, rebuilt=True)
+    m, visual = split_models(spec)
+    for model in (m, visual):
+        _set_hand(model, robot, cfg, rebuilt=True)
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in names]
     link_q = m.jnt_qposadr[jid].astype(np.int64)
     link_v = m.jnt_dofadr[jid].astype(np.int64)
@@ -193,6 +206,7 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, "grip") if has_hand else -1,
         m.jnt_qposadr[hand].astype(np.int64) if has_hand else np.zeros(0, np.int64),
         m.jnt_dofadr[hand].astype(np.int64) if has_hand else np.zeros(0, np.int64),
+        visual,
     )  # fmt: skip
 
 

@@ -17,7 +17,9 @@ changed from here.
 The device non-idealities (torque lag, transmission compliance with the encoders on the motor
 side, friction and its compensation by the drive, soft cuffs) are built into the MuJoCo model by
 :mod:`hule_viz.sim.device` (docs/device.md); with every one of them off the plant is the
-robot's own model, number for number.
+robot's own model, number for number, but for its geoms and lights: the physics model has
+none (they only draw; :mod:`hule_viz.sim.physics_model`), the viewer and the wall's drawing
+read :attr:`Plant.visual`.
 """
 
 from __future__ import annotations
@@ -395,6 +397,12 @@ class Plant:
         Zeros unless ``accel_estimator`` is "accelerometer" (it is only computed then).
         """
         return self._acc.copy()
+
+    @property
+    def visual(self) -> mujoco.MjModel:
+        """The full model (geoms, lights) for drawing only: same bodies and ids as :attr:`m`,
+        poses from :attr:`d` (``xpos`` [m], ``xquat``); nothing steps it (``device.visual``)."""
+        return self.device.visual
 
     @property
     def link_vadr(self) -> np.ndarray:

@@ -159,8 +159,9 @@ class LiveRuntime:
             paused=bool(start_paused), loop_scenario=bool(loop_scenario),
             rt_priority=self.rt_priority, process=self.process,
         )  # fmt: skip
-        self.model = copy.deepcopy(session.plant.m)
-        """A copy of the MjModel for readers (static geometry); the session's own stays private."""
+        self.model = copy.deepcopy(session.plant.visual)
+        """A copy of the plant's visual MjModel for readers (static geometry: geoms, lights;
+        the physics model has none); the session's own stays private."""
         self.wall_geom_id = int(getattr(session.robot, "wall_geom_id", -1))
         self.snapshot: Snapshot = self._loop.snapshot
         """Latest published snapshot (replaced atomically by the loop)."""

@@ -76,7 +76,7 @@ def scene_info(s: Session, version: int) -> dict[str, Any]:
     ``wall_centre`` (3,) [m], ``wall_half`` (2,) [m], ``wall_enabled``, ``path`` desired path
     waypoints (k, 3) [m], ``x_start`` hand start (3,) [m], ``t_end`` [s], ``bodies`` the
     model's body names by index (a rebuilt plant may add rotor bodies), ``version``."""
-    m = s.plant.m
+    m = s.plant.visual  # the geoms' model (the physics model has none); same bodies
     gid = getattr(s.robot, "wall_geom_id", -1)
     if gid >= 0:
         centre = np.array(m.geom_pos[gid], dtype=float)

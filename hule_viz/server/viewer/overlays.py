@@ -55,14 +55,15 @@ class SceneOverlays:
     """Builds the scene for ``runtime`` on ``server`` and keeps it posed.
 
     Args:
-        runtime: the live runtime (its model copy gives the static geometry).
+        runtime: the live runtime (its copy of the plant's visual model gives the static
+            geometry; the body poses come from the physics, whose bodies are the same).
         server: the Viser server.
     """
 
     def __init__(self, runtime: LiveRuntime, server: viser.ViserServer) -> None:
         self.rt = runtime
         sc = server.scene
-        m = runtime.model  # the runtime's copy: static geometry only
+        m = runtime.model  # the runtime's copy of the visual model: static geometry only
         wall_gid = runtime.wall_geom_id
         target_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "target")
         sc.add_grid("/floor", width=2.0, height=2.0, position=(0.0, 0.0, -0.8), cell_size=0.1)
