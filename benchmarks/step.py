@@ -65,9 +65,10 @@ T_CONTROL = 1e-3  # s
 
 
 def reference_workload(repeats: int = 5, n: int = 1000) -> float:
-    """Best-of-``repeats`` time [s] of ``n`` bare mj_step calls on the true hule7 model."""
+    """Best-of-``repeats`` time [s] of ``n`` bare mj_step calls on the ideal plant's physics
+    model (the hule7 model as the plant steps it: without the geoms and lights it draws)."""
     robot = load_model("hule7")
-    m = robot.new_mj_model()
+    m = Plant(robot, make_plant_config("ideal")).m
     m.opt.timestep = T_CONTROL / 10
     d = mujoco.MjData(m)
     best = float("inf")
