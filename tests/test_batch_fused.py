@@ -118,3 +118,27 @@ def test_models_that_can_collide_run_in_the_thread_pool() -> None:
     assert fused.model_ok(m) == ""
     with pytest.raises(ValueError, match="kernel threads"):
         run_sessions(_branches(1, 0.01), kernel_threads=2, mode="fused")
+
+
+def test_borrowed_arrays_share_the_data_without_an_owner() -> None:
+    """fused._borrow: the same buffer, shape and strides, no reference taken or dropped."""
+    import sys
+
+    from numba import njit
+
+    @njit
+    def poke(a):  # type: ignore[no-untyped-def]
+        b = fused._borrow(a)
+        row = b[1]  # a view of the borrowed array
+        row[2] = 7.0
+        return b.shape[0], b.shape[1], b.strides[0], b[1, 2]
+
+    a = np.zeros((3, 4))
+    before = sys.getrefcount(a)
+    for _ in range(100):
+        assert poke(a) == (3, 4, 32, 7.0)
+    assert sys.getrefcount(a) == before
+    assert a[1, 2] == 7.0 and np.count_nonzero(a) == 1
+    col = np.zeros((4, 3)).T  # strided: the strides are kept
+    poke(col)
+    assert col[1, 2] == 7.0 and col.base[2, 1] == 7.0

@@ -22,6 +22,13 @@ The reference (joint regulator or Cartesian path, :meth:`hule_viz.session.Sessio
 is tabulated at the sample times the trials will reach (``time += timestep`` per substep, as
 MuJoCo advances it); the loop checks each period's time against the table and returns when it
 differs, so the table is an optimisation, never an approximation.
+
+Reference counts: every array view and every array passed to a kernel costs numba an atomic
+increment and decrement of its owner's count (a few hundred per trial and period, about a
+quarter of the kernel pass's time). :func:`periods` therefore works on its arguments without
+their owners (``_borrow``: the same data, shape and strides, a NULL meminfo, which numba's
+reference counting skips); the caller holds them for the whole call. The arithmetic is
+untouched, so the numbers are the same to the bit.
 """
 
 from __future__ import annotations
@@ -165,6 +172,24 @@ if _NUMBA:
 
         return sig, codegen
 
+    @_intrinsic
+    def _borrow(typingctx, a):  # type: ignore[no-untyped-def]
+        """The array ``a`` without its owner (a NULL meminfo): same data, shape and strides,
+        so taking views of it and passing it on costs no atomic reference counting. Only for
+        arrays the caller keeps alive for the whole call (every argument of :func:`periods`).
+        """
+        if not isinstance(a, types.Array):
+            return None
+        sig = a(a)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            ary = context.make_array(a)(context, builder, value=args[0])
+            ary.meminfo = ir.Constant(ary.meminfo.type, None)
+            ary.parent = ir.Constant(ary.parent.type, None)
+            return ary._getvalue()
+
+        return sig, codegen
+
     @njit(cache=True, fastmath=False, nogil=True)
     def physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
                 qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee):  # type: ignore[no-untyped-def]  # fmt: skip
@@ -239,6 +264,32 @@ if _NUMBA:
         """
         out[0] = 0
         out[1] = 0
+        # the arguments without their owners (the caller holds them): no atomic reference
+        # counts for the views and calls of the kernel pass and the physics
+        ids, fn, addr, dims = _borrow(ids), _borrow(fn), _borrow(addr), _borrow(dims)
+        accel, sticky, motor_vadr = _borrow(accel), _borrow(sticky), _borrow(motor_vadr)
+        f_c, f_s, v_s, guard = _borrow(f_c), _borrow(f_s), _borrow(v_s), _borrow(guard)
+        limits_on, qpos, qvel = _borrow(limits_on), _borrow(qpos), _borrow(qvel)
+        ctrl, site_xpos, site_xmat = _borrow(ctrl), _borrow(site_xpos), _borrow(site_xmat)
+        warn, time, qadr, vadr = _borrow(warn), _borrow(time), _borrow(qadr), _borrow(vadr)
+        act, lim_qadr, res = _borrow(act), _borrow(lim_qadr), _borrow(res)
+        tau_max, lim_lo, lim_hi = _borrow(tau_max), _borrow(lim_lo), _borrow(lim_hi)
+        pp, ring, q_prev, qd_f = _borrow(pp), _borrow(ring), _borrow(q_prev), _borrow(qd_f)
+        tau_app, fs_state, fs_ring = _borrow(tau_app), _borrow(fs_state), _borrow(fs_ring)
+        fs_noise, acc, v_end, x_h = _borrow(fs_noise), _borrow(acc), _borrow(v_end), _borrow(x_h)
+        acc_noise, chain_R, chain_p = _borrow(acc_noise), _borrow(chain_R), _borrow(chain_p)
+        chain_ax, frame_R, frame_p = _borrow(chain_ax), _borrow(frame_R), _borrow(frame_p)
+        wp, ws, cp, K_d, B_d = _borrow(wp), _borrow(ws), _borrow(cp), _borrow(K_d), _borrow(B_d)
+        f_d, inv_g_rb, inv_g_act = _borrow(f_d), _borrow(inv_g_rb), _borrow(inv_g_act)
+        q_start, g0, place_R = _borrow(q_start), _borrow(g0), _borrow(place_R)
+        place_p, axes, int_eV = _borrow(place_p), _borrow(axes), _borrow(int_eV)
+        int_ea, qdd_r, qd_r_prev = _borrow(int_ea), _borrow(qdd_r), _borrow(qd_r_prev)
+        e_V, e_a, X_r_dot, cs = _borrow(e_V), _borrow(e_a), _borrow(X_r_dot), _borrow(cs)
+        C_rb, C_act, gidx, g_mode = _borrow(C_rb), _borrow(C_act), _borrow(gidx), _borrow(g_mode)
+        g_x, g_R, g_xd, g_q = _borrow(g_x), _borrow(g_R), _borrow(g_xd), _borrow(g_q)
+        g_qd, ist, code, val = _borrow(g_qd), _borrow(ist), _borrow(code), _borrow(val)
+        s_B_out, s_a_out, tau_out = _borrow(s_B_out), _borrow(s_a_out), _borrow(tau_out)
+        pend, pend_R, rows = _borrow(pend), _borrow(pend_R), _borrow(rows)
         for step in range(budget):
             p = p0 + step
             if step == 0 and flags & 2:

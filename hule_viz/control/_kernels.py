@@ -79,6 +79,7 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
     dVr = np.zeros(6)
     W = np.zeros((6, 10))
     b = np.empty((3, 6))  # rows: V, V_r, dV_r in body coordinates (all rewritten per link)
+    F = np.empty(6)  # the body wrench of link i (rewritten per link: no allocation in the loop)
     for i in range(n):
         for k in range(6):
             V[k] += Jw[k, i] * qd[i]
@@ -139,7 +140,6 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
         W[5, 8] += be1
         W[5, 9] += be0
         ev = (u0 - v0, u1 - v1, u2 - v2, z0 - w0, z1 - w1, z2 - w2)
-        F = np.zeros(6)
         for r in range(6):
             acc = 0.0
             for c in range(10):
@@ -161,7 +161,9 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
         Fw[i, 5] += c2
     # tip wrench ^{T7}F_r = f_d at the end effector, then the cut wrenches tip to base
     c0, c1, c2 = _cross(x_ee[0], x_ee[1], x_ee[2], f_d[0], f_d[1], f_d[2])
-    cut = np.array([f_d[0], f_d[1], f_d[2], f_d[3] + c0, f_d[4] + c1, f_d[5] + c2])
+    cut = np.empty(6)
+    cut[0], cut[1], cut[2] = f_d[0], f_d[1], f_d[2]
+    cut[3], cut[4], cut[5] = f_d[3] + c0, f_d[4] + c1, f_d[5] + c2
     tau = np.zeros(n)
     for i in range(n - 1, -1, -1):
         acc = 0.0
