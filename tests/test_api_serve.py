@@ -2,28 +2,22 @@
 
 from __future__ import annotations
 
-import socket
 import time
 
 import httpx
+from _net import free_port
 
 from hule_viz.config import SessionConfig
 from hule_viz.server.app import ServeApp
 from hule_viz.session import Session
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_the_page_and_the_api_share_the_job_manager_and_the_session() -> None:
     cfg = SessionConfig(controller="impedance", t_f=1.0, t_reg=0.2)
     app = ServeApp(
         "127.0.0.1",
-        _free_port(),
-        _free_port(),
+        free_port(),
+        free_port(),
         session=Session(cfg, live=True),
         start_paused=True,
     )

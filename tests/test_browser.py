@@ -3,24 +3,17 @@
 from __future__ import annotations
 
 import os
-import socket
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 from _chromium import CHROMIUM, CHROMIUM_ARGS, require_playwright
+from _net import free_port, wait_until
 
 pytestmark = pytest.mark.browser
 
 playwright_sync = require_playwright()
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 ZWIDTH_VALUES = {"damping": [0.0, 20.0], "mass": [0.0, 0.5]}
@@ -37,7 +30,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     # the defaults of `python app.py` (VDC when built), no API, paused until Play is pressed
     serve = ServeApp(
         "127.0.0.1",
-        _free_port(),
+        free_port(),
         None,
         start_paused=True,
         viewer_kw={"zwidth_model": "paddle", "zwidth_values": ZWIDTH_VALUES, "zwidth_workers": 1},
@@ -92,15 +85,6 @@ _FIND_SLIDERS = """
 """
 
 
-def _wait(cond: Any, timeout: float = 20.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_page_controls_drive_the_session(app: Any, page: Any, tmp_path: Path) -> None:
     rt = app.runtime
     assert page.locator("canvas").count() >= 1
@@ -114,15 +98,15 @@ def test_page_controls_drive_the_session(app: Any, page: Any, tmp_path: Path) ->
     thumb = _slider(page, "k_e [N/m]")
     thumb.focus()
     page.keyboard.press("ArrowRight")  # one slider step: 50 N/m
-    assert _wait(lambda: rt.state()["params"]["k_e"] == pytest.approx(k0 + 50.0))
+    assert wait_until(lambda: rt.state()["params"]["k_e"] == pytest.approx(k0 + 50.0))
 
     # play advances simulated time
     assert rt.state()["paused"] and rt.state()["t"] == 0.0
     page.get_by_role("button", name="Play").click()
-    assert _wait(lambda: rt.state()["t"] > 0.3)
+    assert wait_until(lambda: rt.state()["t"] > 0.3)
     assert not rt.state()["paused"]
     page.get_by_role("button", name="Pause").click()
-    assert _wait(lambda: rt.state()["paused"])
+    assert wait_until(lambda: rt.state()["paused"])
 
     page.wait_for_timeout(500)
     shot = tmp_path / "page.png"
@@ -141,14 +125,16 @@ def test_two_browsers_share_one_session(app: Any, page: Any, browser: Any) -> No
         for _ in range(6):
             a.keyboard.press("ArrowRight")
         target = before + 6 * 0.5
-        assert _wait(lambda: rt.state()["params"]["b_e"] == pytest.approx(target))
+        assert wait_until(lambda: rt.state()["params"]["b_e"] == pytest.approx(target))
         # the other page's slider follows
-        assert _wait(lambda: float(b_thumb.get_attribute("aria-valuenow")) == pytest.approx(target))
+        assert wait_until(
+            lambda: float(b_thumb.get_attribute("aria-valuenow")) == pytest.approx(target)
+        )
         # a change made by another route (the API would do this) shows in both pages
         rt.submit("set_params", m_d=0.42).result(5)
         for page in (a, b):
             thumb = _slider(page, "m_d [kg]")
-            assert _wait(lambda t=thumb: float(t.get_attribute("aria-valuenow")) == 0.42)
+            assert wait_until(lambda t=thumb: float(t.get_attribute("aria-valuenow")) == 0.42)
     finally:
         b.close()
 
@@ -162,20 +148,20 @@ def test_a_preset_sets_all_sliders_at_once(app: Any, page: Any) -> None:
     page.locator(f'[id="{lab.get_attribute("for")}"]').click()
     page.get_by_role("option", name=preset["name"], exact=True).click()
     # the preset's own text shows (its first words, as the page renders its markdown)
-    assert _wait(lambda: app.viewer.preset_panel.md_preset.content == preset["explain"])
+    assert wait_until(lambda: app.viewer.preset_panel.md_preset.content == preset["explain"])
     snippet = " ".join(preset["explain"].replace("*", "").split()[:4])
     page.get_by_text(snippet).first.wait_for(timeout=20_000)
     page.get_by_role("button", name="Apply preset").click()
     want = preset["params"]
-    assert _wait(lambda: rt.state()["params"]["k_e"] == want["k_e"])
+    assert wait_until(lambda: rt.state()["params"]["k_e"] == want["k_e"])
     st = rt.state()
     assert st["plant"] == preset.get("plant", "ideal")  # on the plant the preset names
     got = st["params"]
     for key, value in want.items():
         assert got[key] == (value if isinstance(value, str) else pytest.approx(value)), key
     thumb = _slider(page, "k_e [N/m]")
-    assert _wait(lambda: float(thumb.get_attribute("aria-valuenow")) == want["k_e"])
-    assert _wait(lambda: not rt.state()["paused"])  # a preset restarts and plays
+    assert wait_until(lambda: float(thumb.get_attribute("aria-valuenow")) == want["k_e"])
+    assert wait_until(lambda: not rt.state()["paused"])  # a preset restarts and plays
     rt.submit("pause").result(5)
 
 
@@ -184,13 +170,13 @@ def test_zwidth_button_shows_real_progress_points_and_cancels(app: Any, page: An
     rt.submit("set_params", element="damping", b_e=10.0).result(5)
     page.get_by_role("tab", name="Z-width").click()
     page.get_by_role("button", name="Compute this Z-width map").click()
-    assert _wait(lambda: panel.sweep is not None and panel.sweep.job is not None, 10.0)
+    assert wait_until(lambda: panel.sweep is not None and panel.sweep.job is not None, 10.0)
     job = panel.sweep.job
     assert job.params["values"] == ZWIDTH_VALUES["damping"] and job.params["model"] == "paddle"
     # the sweep's own fraction (after each trial), shown by the page's progress bar
     bar = page.locator('[role="progressbar"]').first
-    assert _wait(lambda: job.progress > 0.0, 60.0)
-    assert _wait(lambda: float(bar.get_attribute("aria-valuenow") or 0.0) > 0.0, 20.0)
+    assert wait_until(lambda: job.progress > 0.0, 60.0)
+    assert wait_until(lambda: float(bar.get_attribute("aria-valuenow") or 0.0) > 0.0, 20.0)
     # the first value's search ends: the page says so and the curve has its point
     page.get_by_text("1 of 2 values done").wait_for(timeout=90_000)
     value, k_max = panel.sweep.points[0]  # whichever value's search ended first
@@ -221,7 +207,7 @@ def test_subsystems_traces_and_lessons_in_the_browser(app: Any, page: Any, tmp_p
     lab = page.locator("label", has_text="Window").first
     page.locator(f'[id="{lab.get_attribute("for")}"]').click()
     page.get_by_role("option", name="2 s", exact=True).click()
-    assert _wait(lambda: app.viewer.plots.window_s == 2.0)
+    assert wait_until(lambda: app.viewer.plots.window_s == 2.0)
     page.get_by_role("button", name="Freeze", exact=True).click()
     page.get_by_text("Frozen at t =").first.wait_for(timeout=20_000)
     with page.expect_download(timeout=30_000) as dl:

@@ -7,13 +7,13 @@ from __future__ import annotations
 import contextlib
 import copy
 import io
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from _chromium import CHROMIUM, CHROMIUM_ARGS, require_playwright
+from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
 from hule_viz.server.clients import ClientSessions
@@ -24,21 +24,6 @@ pytestmark = pytest.mark.browser
 playwright_sync = require_playwright()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait(cond: Any, timeout: float = 30.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 GRACE_S = 1.0
 
 
@@ -47,7 +32,7 @@ def clients() -> Iterator[tuple[Any, ClientSessions]]:
     import viser
 
     with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     cfg = SessionConfig().validate()
     # paused thread runtimes: the test's sessions use no CPU until asked; each session on its
     # own copy of the configuration (a Session changes its configuration in place)
@@ -111,7 +96,7 @@ def test_two_browsers_drive_two_independent_sessions(
         thumb = _slider(a, "k_e [N/m]")
         thumb.focus()
         a.keyboard.press("ArrowRight")  # one slider step: 50 N/m
-        assert _wait(lambda: rt_a.state()["params"]["k_e"] == pytest.approx(k0 + 50.0))
+        assert wait_until(lambda: rt_a.state()["params"]["k_e"] == pytest.approx(k0 + 50.0))
         # session b is untouched, and its page still shows the old value
         assert rt_b.state()["params"]["k_e"] == k0
         b_thumb = _slider(b, "k_e [N/m]")
@@ -119,7 +104,9 @@ def test_two_browsers_drive_two_independent_sessions(
         assert float(b_thumb.get_attribute("aria-valuenow")) == pytest.approx(k0)
         # another route (the API would do this) changes session b alone, and page b follows
         rt_b.submit("set_params", m_d=0.42).result(10)
-        assert _wait(lambda: float(_slider(b, "m_d [kg]").get_attribute("aria-valuenow")) == 0.42)
+        assert wait_until(
+            lambda: float(_slider(b, "m_d [kg]").get_attribute("aria-valuenow")) == 0.42
+        )
         assert rt_a.state()["params"]["m_d"] != 0.42
 
         # a third browser is over the limit: its page says so, and no third loop starts
@@ -129,10 +116,10 @@ def test_two_browsers_drive_two_independent_sessions(
             # browser a leaves: its session waits out the grace, then is freed, and the
             # waiting page gets a new session of its own
             a.close()
-            assert _wait(lambda: any(s["state"] == "leaving" for s in manager.sessions()), 10)
-            assert _wait(lambda: manager.get(sid_a) is None, 10 + GRACE_S)
+            assert wait_until(lambda: any(s["state"] == "leaving" for s in manager.sessions()), 10)
+            assert wait_until(lambda: manager.get(sid_a) is None, 10 + GRACE_S)
             # the slot leaves the registry first, then its loop is stopped (ClientSessions.reap)
-            assert _wait(lambda: not rt_a.running, 10)
+            assert wait_until(lambda: not rt_a.running, 10)
             c.get_by_text("You drive your own session").first.wait_for(timeout=60_000)
             assert manager.waiting == 0
             new = [s["id"] for s in manager.sessions() if s["id"] not in ids]

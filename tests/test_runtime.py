@@ -14,6 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
 from hule_viz.params import ParamError, validate_param
@@ -35,15 +36,6 @@ def rt(session: Session):
     runtime.start()
     yield runtime
     runtime.stop()
-
-
-def _wait(cond, timeout: float = 5.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.005)
-    return False
 
 
 # ---------------------------------------------------------------------- commands
@@ -91,7 +83,7 @@ def test_paused_does_not_advance_and_step_advances_exactly(rt: LiveRuntime) -> N
 
 def test_play_pause_reset(rt: LiveRuntime) -> None:
     rt.submit("play").result(5)
-    assert _wait(lambda: rt.state()["t"] > 0.05)
+    assert wait_until(lambda: rt.state()["t"] > 0.05)
     rt.submit("pause").result(5)
     t_paused = rt.state()["t"]
     time.sleep(0.05)
@@ -143,7 +135,7 @@ def test_divergence_stops_stepping_and_reset_recovers(session: Session) -> None:
     try:
         runtime.start()
         runtime.submit("play").result(5)
-        assert _wait(lambda: runtime.state()["diverged"])
+        assert wait_until(lambda: runtime.state()["diverged"])
         st = runtime.state()
         assert "forced divergence" in st["reason"]
         assert st["passive"] is False
@@ -151,7 +143,7 @@ def test_divergence_stops_stepping_and_reset_recovers(session: Session) -> None:
         time.sleep(0.05)
         assert runtime.state()["t"] == t_div  # stopped stepping
         runtime.submit("reset").result(5)
-        assert _wait(lambda: runtime.state()["t"] > 0.01)
+        assert wait_until(lambda: runtime.state()["t"] > 0.01)
         assert not runtime.state()["diverged"]
     finally:
         runtime.stop()
@@ -178,7 +170,7 @@ def test_realtime_paces_steps_by_the_wall_clock(session: Session) -> None:
     runtime = LiveRuntime(session, realtime=True, process=False, rt_priority=0)
     t0 = time.perf_counter()
     with runtime:
-        assert _wait(lambda: runtime.status["t"] >= 0.05)
+        assert wait_until(lambda: runtime.status["t"] >= 0.05)
         st = runtime.state()
         elapsed = time.perf_counter() - t0
     assert 0.0 < st["t"] <= elapsed + runtime.T  # a tick is computed once it is due, not before
@@ -197,13 +189,13 @@ def test_process_runtime_commands_state_and_shared_trace(session: Session) -> No
         with pytest.raises(ParamError, match="k_e"):
             runtime.submit("set_params", k_e=1e9)
         assert runtime.submit("set_params", k_e=1500.0).result(10) == {"k_e": 1500.0}
-        assert _wait(lambda: runtime.published["params"]["k_e"] == 1500.0)
+        assert wait_until(lambda: runtime.published["params"]["k_e"] == 1500.0)
         assert events and events[-1]["kind"] == "set_params"
         assert runtime.submit("set_params", controller="impedance").result(10) == {
             "controller": "impedance"
         }
         runtime.submit("play").result(10)
-        assert _wait(lambda: runtime.state()["t"] > 0.2)
+        assert wait_until(lambda: runtime.state()["t"] > 0.2)
         cols, rows = runtime.trace_window(0.1)
         assert len(rows) == 100
         assert np.all(np.diff(rows[:, cols.index("t")]) > 0)
@@ -213,10 +205,10 @@ def test_process_runtime_commands_state_and_shared_trace(session: Session) -> No
         # a new plant: the child rebuilds its session; the page learns its other bodies
         out = runtime.submit("set_options", plant="able").result(30)
         assert out["plant"] == "able"
-        assert _wait(lambda: runtime.published["plant"] == "able")
+        assert wait_until(lambda: runtime.published["plant"] == "able")
         bodies = runtime.scene_info()["bodies"]
         assert "rotor_j1" in bodies and len(runtime.snapshot.xpos) == len(bodies)
-        assert _wait(lambda: runtime.published["t"] > 0.05)  # still playing, on the new plant
+        assert wait_until(lambda: runtime.published["t"] > 0.05)  # still playing, on the new plant
         assert runtime.trace_window(0.05)[1].shape == (50, len(runtime.columns))
     finally:
         runtime.stop()
@@ -357,10 +349,6 @@ def test_status_shows_the_light_and_a_divergence_in_red(session: Session) -> Non
 
 
 # ---------------------------------------------------------------------- the serve app
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _bindable(port: int) -> bool:
@@ -390,7 +378,7 @@ def test_stopping_the_server_frees_both_ports() -> None:
 
         return api
 
-    port, api_port = _free_port(), _free_port()
+    port, api_port = free_port(), free_port()
     app = ServeApp(
         "127.0.0.1",
         port,
@@ -409,7 +397,7 @@ def test_stopping_the_server_frees_both_ports() -> None:
         assert not _bindable(port) and not _bindable(api_port)
     finally:
         app.stop()
-    assert _wait(lambda: _bindable(port) and _bindable(api_port), timeout=5.0)
+    assert wait_until(lambda: _bindable(port) and _bindable(api_port), timeout=5.0)
     app.stop()  # idempotent
 
 
@@ -419,7 +407,7 @@ def test_runtime_is_a_session_protocol_applying_commands(rt: LiveRuntime) -> Non
 
     assert isinstance(rt, SessionProtocol)
     assert rt.apply(parse_command("set_params", {"k_e": 1200})) == {"k_e": 1200.0}
-    assert _wait(lambda: rt.params()["k_e"] == 1200.0)
+    assert wait_until(lambda: rt.params()["k_e"] == 1200.0)
     st = rt.status()  # the protocol's status: session_status keys and the loop's
     for key in ("t", "t_end", "passive", "E_c", "model", "scenario", "controller", "params",
                 "paused", "lateness_p99_ms", "plant", "plant_set"):  # fmt: skip
@@ -429,7 +417,7 @@ def test_runtime_is_a_session_protocol_applying_commands(rt: LiveRuntime) -> Non
     assert rt.apply(parse_command("set_options", {"loop_scenario": True})) == {
         "loop_scenario": True
     }
-    assert _wait(lambda: rt.published["loop_scenario"] is True)
+    assert wait_until(lambda: rt.published["loop_scenario"] is True)
 
 
 def test_a_plant_change_rebuilds_the_live_session(rt: LiveRuntime) -> None:
@@ -441,7 +429,7 @@ def test_a_plant_change_rebuilds_the_live_session(rt: LiveRuntime) -> None:
     ring_before = rt.rows_ring.n
     out = rt.apply(parse_command("set_options", {"plant": "able", "plant_set": {"delay": delay}}))
     assert out["plant"] == "able" and out["plant_set"] == {"delay": delay}
-    assert _wait(lambda: rt.published["plant"] == "able")
+    assert wait_until(lambda: rt.published["plant"] == "able")
     assert rt.published["plant_set"] == {"delay": delay} and rt.published["t"] == 0.0
     assert rt.rows_ring.start == ring_before  # a new episode of the trace ring
     rt.submit("step", n=15).result(10)  # the rebuilt session's rows reach the ring

@@ -10,16 +10,15 @@ import copy
 import gc
 import io
 import os
-import socket
 import sys
 import threading
-import time
 import weakref
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 import viser
+from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
 from hule_viz.server.clients import ClientSessions
@@ -29,21 +28,6 @@ from hule_viz.server.viewer import LiveViewer
 from hule_viz.session import Session
 
 linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait(cond: Any, timeout: float = 20.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def _shmem_kib() -> int:
@@ -88,7 +72,7 @@ def _viser_connections(server: viser.ViserServer) -> dict[str, int]:
 @contextlib.contextmanager
 def _server() -> Iterator[viser.ViserServer]:
     with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
         yield server
     finally:
@@ -148,7 +132,7 @@ def test_the_viewer_updates_the_page_in_vissers_event_loop(
 
     v.overlays.update = spy  # type: ignore[method-assign]
     try:
-        assert _wait(lambda: len(seen) >= 5)
+        assert wait_until(lambda: len(seen) >= 5)
     finally:
         v.overlays.update = update  # type: ignore[method-assign]
     assert all(seen)
@@ -164,17 +148,17 @@ def test_pages_that_leave_leave_nothing_in_the_shared_server(
     url = f"http://127.0.0.1:{server.get_port()}"
     buffer = server._websock_server._broadcast_buffer
     with _page(url):  # the first page, and the session past its first second
-        assert _wait(lambda: len(server.get_clients()) == 1 and v.rt.published["t"] > 1.0)
-    assert _wait(lambda: _viser_connections(server) == NO_CONNECTION)
+        assert wait_until(lambda: len(server.get_clients()) == 1 and v.rt.published["t"] > 1.0)
+    assert wait_until(lambda: _viser_connections(server) == NO_CONNECTION)
     buffered = len(buffer.message_from_id)
     threads = threading.active_count()
     for _ in range(5):
         with _page(url):
-            assert _wait(lambda: len(server.get_clients()) == 1)
-    assert _wait(lambda: _viser_connections(server) == NO_CONNECTION)
+            assert wait_until(lambda: len(server.get_clients()) == 1)
+    assert wait_until(lambda: _viser_connections(server) == NO_CONNECTION)
     # the shared page's updates replace the messages they update: a join keeps none
     assert len(buffer.message_from_id) - buffered < 5
-    assert _wait(lambda: threading.active_count() <= threads)
+    assert wait_until(lambda: threading.active_count() <= threads)
 
 
 def test_per_client_registries_are_empty_after_browsers_leave() -> None:
@@ -195,12 +179,12 @@ def test_per_client_registries_are_empty_after_browsers_leave() -> None:
         try:
             for k in range(3):
                 with _page(f"http://127.0.0.1:{server.get_port()}"):
-                    assert _wait(lambda: built() is not None)
+                    assert wait_until(lambda: built() is not None)
                     pages.append(weakref.ref(built()))  # type: ignore[arg-type]
                     assert len(manager.sessions()) == 1, k
-                assert _wait(lambda: not manager.sessions())
+                assert wait_until(lambda: not manager.sessions())
             assert manager._by_client == {} and manager._waiting == {}
-            assert _wait(lambda: _viser_connections(server) == NO_CONNECTION)
+            assert wait_until(lambda: _viser_connections(server) == NO_CONNECTION)
             gc.collect()
             assert [p() for p in pages] == [None, None, None]  # each page and its handles freed
         finally:

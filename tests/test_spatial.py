@@ -114,8 +114,9 @@ def test_orientation_error_convention(rng: np.random.Generator) -> None:
         th = rng.uniform(0.0, np.pi - 1e-3)
         R_d = pin.exp3(th * u) @ R  # world-frame rotation of th about u
         np.testing.assert_allclose(pin.log3(R_d @ R.T), th * u, atol=1e-9)
-        np.testing.assert_allclose(pin.exp3(th * u), Rotation.from_rotvec(th * u).as_matrix(),
-                                   atol=1e-13)
+        np.testing.assert_allclose(
+            pin.exp3(th * u), Rotation.from_rotvec(th * u).as_matrix(), atol=1e-13
+        )
     R = random_rotation(rng)
     np.testing.assert_allclose(pin.log3(R @ R.T), np.zeros(3), atol=1e-15)
     # small angle: the error is the rotation vector, to first order d e_o/dt = w_d - w

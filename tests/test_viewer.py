@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import contextlib
 import io
-import socket
-import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 import viser
+from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
 from hule_viz.params import TABLE, live_params
@@ -27,21 +26,6 @@ from hule_viz.server.viewer.controls import (
 from hule_viz.session import Session
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait(cond: Any, timeout: float = 10.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return False
-
-
 class _Event:
     """A GUI event as a browser's would be (a client id, no client to notify)."""
 
@@ -55,7 +39,7 @@ def viewer() -> Iterator[LiveViewer]:
     rt = LiveRuntime(session, realtime=False, start_paused=True)
     rt.start()
     with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     v = LiveViewer(rt, server)
     v.start()
     yield v
@@ -86,10 +70,10 @@ def test_a_slider_sends_a_command_and_a_refusal_names_the_parameter(viewer: Live
     rt, c = viewer.rt, viewer.controls
     c.sliders["b_e"].value = 12.5  # from Python: client_id None, ignored
     c._slider_cb("b_e")(_Event())
-    assert _wait(lambda: rt.published["params"]["b_e"] == 12.5)
+    assert wait_until(lambda: rt.published["params"]["b_e"] == 12.5)
     c.sliders["K_t"].value = 150.0
     c._slider_cb("K_t")(_Event())
-    assert _wait(lambda: rt.published["params"]["K_d"][:3] == [300.0, 300.0, 150.0])
+    assert wait_until(lambda: rt.published["params"]["K_d"][:3] == [300.0, 300.0, 150.0])
     shown: list[tuple[str, str]] = []
 
     class Client:
@@ -115,18 +99,20 @@ def test_the_plant_panel_applies_a_profile_and_shows_it(viewer: LiveViewer) -> N
     plant.handles["delay"].value = delay
     assert plant.overrides() == {"delay": delay}
     plant.apply(_Event())
-    assert _wait(lambda: rt.published["plant"] == "able")
+    assert wait_until(lambda: rt.published["plant"] == "able")
     assert rt.published["plant_set"] == {"delay": delay}
-    assert _wait(lambda: f"**able** plant with delay = {delay}" in plant.md.content)
+    assert wait_until(lambda: f"**able** plant with delay = {delay}" in plant.md.content)
     # the able plant's rotor bodies come before the hand: the scene poses bodies by name
     bodies = rt.scene_info()["bodies"]
     assert len(bodies) > len(viewer.rt.model.body_pos)  # more bodies than the start model
     mj = viewer.overlays.mj
     hand = mj.body_names.index("human_hand")
-    assert _wait(lambda: mj.body_ids[hand] == bodies.index("human_hand"))
+    assert wait_until(lambda: mj.body_ids[hand] == bodies.index("human_hand"))
     # another route (the API) back to the ideal plant: the panel follows
     rt.submit("set_options", plant="ideal").result(10)
-    assert _wait(lambda: plant.dd_profile.value == "ideal" and plant.handles["delay"].value == 0)
+    assert wait_until(
+        lambda: plant.dd_profile.value == "ideal" and plant.handles["delay"].value == 0
+    )
 
 
 def test_the_zwidth_button_maps_the_pages_current_configuration(viewer: LiveViewer) -> None:
@@ -135,7 +121,9 @@ def test_the_zwidth_button_maps_the_pages_current_configuration(viewer: LiveView
     rt = viewer.rt
     rt.submit("set_params", B_d=[30.0] * 6, t_f=4.0).result(5)
     rt.submit("set_options", plant="able", plant_set={"delay": 2}).result(10)
-    assert _wait(lambda: rt.published["plant"] == "able" and rt.published["params"]["t_f"] == 4.0)
+    assert wait_until(
+        lambda: rt.published["plant"] == "able" and rt.published["params"]["t_f"] == 4.0
+    )
     cfg = live_config(rt)
     assert cfg.plant.profile == "able" and cfg.plant.delay == 2
     assert list(cfg.impedance.B_d) == [30.0] * 6 and cfg.t_f == 4.0

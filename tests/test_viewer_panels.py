@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import contextlib
 import io
-import socket
-import time
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 import viser
+from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
 from hule_viz.lessons import lesson_setup, load_lessons
@@ -22,21 +21,6 @@ from hule_viz.server.viewer import LiveViewer
 from hule_viz.server.viewer.plots import trace_csv, trace_png
 from hule_viz.server.viewer.subsystems import diverging, flow_sentence, nice_scale
 from hule_viz.session import Session
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait(cond: Any, timeout: float = 20.0) -> bool:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return False
 
 
 class _Client:
@@ -64,7 +48,7 @@ def viewer() -> Iterator[LiveViewer]:
     rt = LiveRuntime(session, realtime=False, start_paused=True)
     rt.start()
     with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     v = LiveViewer(rt, server)
     yield v
     v.stop()
@@ -134,11 +118,11 @@ def test_flow_sentence_names_the_largest_cut_and_the_tip() -> None:
 def test_subsystems_panel_says_it_is_vdcs_for_another_controller(viewer: LiveViewer) -> None:
     rt, panel = viewer.rt, viewer.subsystems
     rt.submit("set_params", controller="impedance").result(10)
-    assert _wait(lambda: rt.published["params"]["controller"] == "impedance")
+    assert wait_until(lambda: rt.published["params"]["controller"] == "impedance")
     panel.update()
     assert "This panel is VDC's" in panel.html_flows.content
     rt.submit("set_params", controller="nabic").result(10)
-    assert _wait(lambda: rt.published["params"]["controller"] == "nabic")
+    assert wait_until(lambda: rt.published["params"]["controller"] == "nabic")
     panel.update()
     # the live trace was laid out for VDC: NABIC's channels are not in it, and the page says so
     assert "nn_tau_1" not in rt.columns
@@ -211,15 +195,15 @@ def test_lessons_tab_walks_the_course_and_applies_a_lesson(viewer: LiveViewer) -
     assert not lp.b_apply.disabled
     setup = lesson_setup(course[idx])
     lp.apply(_Event(), then=False)
-    assert _wait(lambda: rt.published["params"]["scenario"] == setup["params"]["scenario"])
-    assert _wait(lambda: rt.published["hand_target"] is not None)
+    assert wait_until(lambda: rt.published["params"]["scenario"] == setup["params"]["scenario"])
+    assert wait_until(lambda: rt.published["hand_target"] is not None)
     assert rt.published["hand_stiffness"] == setup["hand"]["stiffness"]
     assert rt.published["params"]["K_d"] == setup["params"]["K_d"]
     lp.apply(_Event(), then=True)
     # (z_e None: the wall's default place, published as the number it is)
     want = {k: v for k, v in setup["then_params"].items() if k in live_params() and v is not None}
     assert want != {k: v for k, v in setup["params"].items() if k in want}
-    assert _wait(lambda: all(rt.published["params"][k] == v for k, v in want.items()))
+    assert wait_until(lambda: all(rt.published["params"][k] == v for k, v in want.items()))
     viewer.hand.release(_Event())
     rt.submit("pause").result(10)
 
