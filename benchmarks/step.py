@@ -4,6 +4,7 @@ on the ideal plant and on the ``able`` plant profile (docs/device.md) in the sam
     python benchmarks/step.py                  # 3000 timed steps per configuration
     python benchmarks/step.py --steps 10000 --json
     python benchmarks/step.py --profile        # + cProfile of the VDC session step
+    python benchmarks/step.py --flaws          # + one mj_step of able with each flaw off
 
 Each configuration runs the square-path scenario (Fig. 5-7: regulation, then the path into
 the wall) with the default plant: T = 1 ms, 10 MuJoCo substeps per control period. After a
@@ -244,6 +245,40 @@ def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
     return out
 
 
+FLAWS: dict[str, dict[str, float]] = {
+    "able without dry friction": {"f_coulomb": 0.0},
+    "able with rigid drives": {"k_j": 0.0, "c_j": 0.0},
+    "able without cuffs": {"k_cuff": 0.0, "c_cuff": 0.0},
+    "able without current loop": {"tau_a": 0.0},
+}
+"""The able profile with one flaw's physics off (fields of ``PlantConfig``)."""
+
+
+def flaw_costs(rounds: int = 15, n: int = 300, warmup: int = 800) -> dict[str, float]:
+    """Bare ``mj_step`` cost [us] (best of ``rounds`` interleaved rounds of ``n`` steps) of the
+    ideal and able plants' physics models and of able with each flaw of :data:`FLAWS` off,
+    each from the state of its own VDC square-path session after ``warmup`` periods."""
+    variants = {"ideal": ("ideal", {}), "able": ("able", {})}
+    variants.update({k: ("able", v) for k, v in FLAWS.items()})
+    states: dict[str, tuple[mujoco.MjModel, mujoco.MjData]] = {}
+    for name, (profile, over) in variants.items():
+        cfg = SessionConfig(scenario="square", controller="vdc", t_f=2.0)
+        cfg.plant = make_plant_config(profile, over)
+        s = build_session(cfg)
+        for _ in range(warmup):
+            s.step()
+        states[name] = (s.plant.m, s.plant.d)
+    best = {name: float("inf") for name in states}
+    for _ in range(rounds):
+        for name, (m, d) in states.items():
+            d2 = mujoco.MjData(m)
+            mujoco.mj_copyData(d2, m, d)
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d2, nstep=n)
+            best[name] = min(best[name], (time.perf_counter() - t0) / n * 1e6)
+    return best
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     load_before = os.getloadavg()[0]
     ref_before = reference_workload()
@@ -258,6 +293,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "realtime_factor_mean": T_CONTROL / (float(np.mean(us)) * 1e-6),
         }
     split = physics_split(args.steps, args.warmup, args.rounds)
+    flaws = flaw_costs() if args.flaws else None
     ref_after = reference_workload()
     ref = min(ref_before, ref_after)
     unit_us = ref / 1000 * 10 * 1e6  # 10 bare mj_step calls [us]
@@ -279,6 +315,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "results": results,
         "able_over_ideal": able,
         "physics_split": split,
+        "mj_step_us": flaws,
         "targets_met": {
             "able VDC step <= 1.5 x ideal": able["plant + VDC (kernels)"] <= 1.5,
             "vdc_5x (median <= 200 us)": vdc["median_us"] <= 200.0,
@@ -296,6 +333,9 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true", help="cProfile the VDC session step")
     ap.add_argument("--top", type=int, default=18, help="profile entries to print")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument(
+        "--flaws", action="store_true", help="+ one mj_step of able with each flaw off in turn"
+    )
     args = ap.parse_args()
     res = run(args)
     if args.profile:
@@ -343,6 +383,12 @@ def main() -> int:
         f"able / ideal {sp['ratio']:.2f}; with the ideal plant's rest: "
         f"{sp['ratio_at_ideal_rest']:.2f} (the floor set by the able model's physics)"
     )
+    if res["mj_step_us"] is not None:
+        costs = res["mj_step_us"]
+        print("\none mj_step (best of 15 interleaved rounds of 300), and what each flaw costs:")
+        for name, us in costs.items():
+            extra = "" if name in ("ideal", "able") else f"  (the flaw: {costs['able'] - us:+.2f})"
+            print(f"  {name:<28}{us:6.2f} us{extra}")
     print("targets met:", json.dumps(res["targets_met"]))
     if args.profile:
         print("\ncProfile, VDC session step (kernels):\n")
