@@ -256,7 +256,8 @@ FLAWS: dict[str, dict[str, float]] = {
 
 def flaw_costs(rounds: int = 15, n: int = 300, warmup: int = 800) -> dict[str, float]:
     """Bare ``mj_step`` cost [us] (best of ``rounds`` interleaved rounds of ``n`` steps) of the
-    ideal and able plants' physics models and of able with each flaw of :data:`FLAWS` off,
+    ideal and able plants' physics models, of their full models (with the geoms and lights
+    they draw: what the plant stepped before), and of able with each flaw of :data:`FLAWS` off,
     each from the state of its own VDC square-path session after ``warmup`` periods."""
     variants = {"ideal": ("ideal", {}), "able": ("able", {})}
     variants.update({k: ("able", v) for k, v in FLAWS.items()})
@@ -268,15 +269,31 @@ def flaw_costs(rounds: int = 15, n: int = 300, warmup: int = 800) -> dict[str, f
         for _ in range(warmup):
             s.step()
         states[name] = (s.plant.m, s.plant.d)
+        if not over:  # the same state on the full model (geoms and lights) the plant draws
+            states[f"{name}, full model"] = (s.plant.visual, _state_on(s.plant.visual, s.plant.d))
     best = {name: float("inf") for name in states}
     for _ in range(rounds):
         for name, (m, d) in states.items():
             d2 = mujoco.MjData(m)
-            mujoco.mj_copyData(d2, m, d)
+            _copy_state(d2, d)
             t0 = time.perf_counter()
             mujoco.mj_step(m, d2, nstep=n)
             best[name] = min(best[name], (time.perf_counter() - t0) / n * 1e6)
     return best
+
+
+def _copy_state(dst: mujoco.MjData, src: mujoco.MjData) -> None:
+    """The state of ``src`` (time, qpos, qvel, act, ctrl, warm start) into ``dst`` (its model
+    may differ from ``src``'s in geoms and lights only)."""
+    dst.time = src.time
+    for field in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart"):
+        getattr(dst, field)[:] = getattr(src, field)
+
+
+def _state_on(m: mujoco.MjModel, src: mujoco.MjData) -> mujoco.MjData:
+    d = mujoco.MjData(m)
+    _copy_state(d, src)
+    return d
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -387,8 +404,15 @@ def main() -> int:
         costs = res["mj_step_us"]
         print("\none mj_step (best of 15 interleaved rounds of 300), and what each flaw costs:")
         for name, us in costs.items():
-            extra = "" if name in ("ideal", "able") else f"  (the flaw: {costs['able'] - us:+.2f})"
+            if name in ("ideal", "able"):
+                extra = ""
+            elif name.endswith("full model"):
+                base = costs[name.split(",")[0]]
+                extra = f"  (the geoms and lights: {us - base:+.2f}, {us / base - 1:+.0%})"
+            else:
+                extra = f"  (switching the flaw off alone saves {costs['able'] - us:.2f})"
             print(f"  {name:<28}{us:6.2f} us{extra}")
+        print("  (the flaws' savings overlap: they add up to more than able - ideal)")
     print("targets met:", json.dumps(res["targets_met"]))
     if args.profile:
         print("\ncProfile, VDC session step (kernels):\n")

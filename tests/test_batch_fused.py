@@ -142,3 +142,25 @@ def test_borrowed_arrays_share_the_data_without_an_owner() -> None:
     col = np.zeros((4, 3)).T  # strided: the strides are kept
     poke(col)
     assert col[1, 2] == 7.0 and col.base[2, 1] == 7.0
+
+
+def test_a_borrowed_array_has_no_owner_and_the_original_keeps_its_own() -> None:
+    """fused._borrow drops the meminfo (the owner that reference counting acts on)."""
+    from numba import njit
+    from numba.core import types as nbtypes
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def meminfo_address(typingctx, a):  # type: ignore[no-untyped-def]
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            ary = context.make_array(a)(context, builder, value=args[0])
+            return builder.ptrtoint(ary.meminfo, context.get_value_type(nbtypes.intp))
+
+        return nbtypes.intp(a), codegen
+
+    @njit
+    def owners(a):  # type: ignore[no-untyped-def]
+        return meminfo_address(a), meminfo_address(fused._borrow(a))
+
+    own, borrowed = owners(np.zeros(5))
+    assert own != 0 and borrowed == 0

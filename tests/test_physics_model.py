@@ -57,6 +57,13 @@ def _profile(name: str) -> PlantConfig:
     return PlantConfig() if name == "ideal" else make_plant_config(name)
 
 
+def _use_full_models(mp: pytest.MonkeyPatch) -> None:
+    """Make the device build its model as before: the spec compiled as it is (the ideal
+    plant's cached pair bypassed, so that the cache never holds a full model)."""
+    mp.setattr(device_mod, "split_models", _full_models)
+    mp.setattr(device_mod, "_plain_models", lambda p: _full_models(mujoco.MjSpec.from_file(p)))
+
+
 def _full_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
     """``split_models`` as the device built its model before: the spec compiled as it is."""
     return spec.compile(), spec.compile()
@@ -108,7 +115,7 @@ def _old_model(profile: str, monkeypatch: pytest.MonkeyPatch) -> mujoco.MjModel:
         device_mod._set_hand(m, robot, cfg)
         return m
     with monkeypatch.context() as mp:
-        mp.setattr(device_mod, "split_models", _full_models)
+        _use_full_models(mp)
         return device_mod.build_device(robot, cfg).m
 
 
@@ -168,7 +175,7 @@ def test_a_session_on_the_physics_model_follows_the_full_models_trajectory_bit_f
 ) -> None:
     periods = 400
     with monkeypatch.context() as mp:
-        mp.setattr(device_mod, "split_models", _full_models)
+        _use_full_models(mp)
         q_full, v_full, _, full = _trajectory(profile, periods)
     q, v, contact, s = _trajectory(profile, periods)
     assert full.plant.m.ngeom > 0 and s.plant.m.ngeom == 0
@@ -178,3 +185,37 @@ def test_a_session_on_the_physics_model_follows_the_full_models_trajectory_bit_f
     # the wall is drawn from the visual model, where the session moved it
     gid = s.robot.wall_geom_id
     assert np.array_equal(s.plant.visual.geom_pos[gid], full.plant.visual.geom_pos[gid])
+
+
+_CONTACT_XML = """
+<mujoco>
+  <option density="{density}"><flag contact="{contact}"/></option>
+  <worldbody>
+    <geom type="plane" size="1 1 0.1"/>
+    <body pos="0 0 0.2"><freejoint/><geom type="sphere" size="0.05" mass="1"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize(
+    ("contact", "density", "message"),
+    [("enable", 0.0, "contacts"), ("disable", 1.2, "medium")],
+)
+def test_a_model_whose_geoms_do_more_than_draw_is_refused(
+    contact: str, density: float, message: str
+) -> None:
+    from hule_viz.sim.physics_model import split_models
+
+    xml = _CONTACT_XML.format(contact=contact, density=density)
+    with pytest.raises(ValueError, match=message):
+        split_models(mujoco.MjSpec.from_string(xml))
+    # without contacts and a medium the same model splits, and falls alike in both
+    physics, visual = split_models(
+        mujoco.MjSpec.from_string(_CONTACT_XML.format(contact="disable", density=0.0))
+    )
+    assert physics.ngeom == 0 and visual.ngeom == 2
+    dp, dv = mujoco.MjData(physics), mujoco.MjData(visual)
+    mujoco.mj_step(physics, dp, nstep=200)
+    mujoco.mj_step(visual, dv, nstep=200)
+    assert np.array_equal(dp.qpos, dv.qpos) and dp.qpos[2] < 0.2

@@ -177,6 +177,8 @@ if _NUMBA:
         """The array ``a`` without its owner (a NULL meminfo): same data, shape and strides,
         so taking views of it and passing it on costs no atomic reference counting. Only for
         arrays the caller keeps alive for the whole call (every argument of :func:`periods`).
+        Never return, box or store a borrowed array or a view of it: nothing would keep its
+        data alive (:func:`periods` returns an int).
         """
         if not isinstance(a, types.Array):
             return None

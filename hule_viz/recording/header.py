@@ -43,7 +43,8 @@ def platform_info() -> dict[str, str]:
 
 
 def model_hash(name: str) -> str | None:
-    """SHA-256 of the model's MJCF file, or None when it cannot be read."""
+    """SHA-256 of the model's MJCF file without its comments
+    (:func:`~hule_viz.model.model_file_hash`), or None when it cannot be read."""
     try:
         return model_file_hash(name)
     except (OSError, ValueError):
@@ -65,7 +66,8 @@ def make_header(
     ``format``, ``format_version``; ``complete``; ``driver`` ("runtime": the live loop, which
     keeps ``hand_intent`` across resets; "session": stepped by the caller); ``source``;
     ``software`` and ``platform`` (the versions that bit-for-bit replay needs); ``model``
-    (name, file, sha256 of the MJCF); ``config`` (the full SessionConfig at the start);
+    (name, file, sha256 of the MJCF without its comments); ``config`` (the full SessionConfig
+    at the start);
     ``seeds``; ``control_period_s`` [s]; ``columns``, ``units``; ``trace_decimate``; after
     the stop: ``rows`` (all), ``rows_stored``, ``trace_sha256`` (of all rows as float64
     little-endian), ``events``, ``end``; timestamps (UTC, ISO 8601) and ``wall_time_s`` [s];

@@ -35,6 +35,8 @@ Per-joint quantities are given for a 60 N m joint and scaled by each joint's tor
 
 from __future__ import annotations
 
+import copy
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -122,9 +124,8 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
     scale = joint_scale(robot)
     fc = cfg.f_coulomb * np.asarray(robot.tau_max, dtype=float)
     fs = np.maximum(fc, cfg.f_stiction * np.asarray(robot.tau_max, dtype=float))
-    spec = mujoco.MjSpec.from_file(str(robot.xml_path))
     if not _needs_spec(cfg) and edit is None:
-        m, visual = split_models(spec)
+        m, visual = (copy.deepcopy(x) for x in _plain_models(str(robot.xml_path)))
         for model in (m, visual):
             _set_hand(model, robot, cfg)
         qadr = np.asarray(robot.qpos_adr, dtype=np.int64)
@@ -137,6 +138,7 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
             np.asarray(robot.hand_qpos_adr, np.int64), np.asarray(robot.hand_dof_adr, np.int64),
             visual,
         )  # fmt: skip
+    spec = mujoco.MjSpec.from_file(str(robot.xml_path))
     if edit is not None:
         edit(spec)
     compliant = cfg.k_j > 0.0
@@ -208,6 +210,12 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         m.jnt_dofadr[hand].astype(np.int64) if has_hand else np.zeros(0, np.int64),
         visual,
     )  # fmt: skip
+
+
+@functools.lru_cache(maxsize=8)
+def _plain_models(xml_path: str) -> tuple[mujoco.MjModel, mujoco.MjModel]:
+    """(physics, visual) of the robot's own MJCF, compiled once per file (callers copy them)."""
+    return split_models(mujoco.MjSpec.from_file(xml_path))
 
 
 def _robot_joint_names(robot: RobotModel) -> list[str]:

@@ -9,12 +9,15 @@ deleted (the *physics* model). Deleting geoms changes no body, joint, dof, actua
 site, nor any of their ids; the inertia the compiler derived from geoms (``inertiafromgeom``)
 is kept because it is now given explicitly. So the physics model's numbers, derived constants
 (``dof_invweight0``, ``body_invweight0``, ``stat.meaninertia``, ...) included, equal the visual
-model's, and its trajectory is the same to the last bit, at about 8 % less cost per step.
+model's, and its trajectory is the same to the last bit, at less cost per step
+(`python benchmarks/step.py --flaws` prints one `mj_step` of both).
 
 Two derived quantities are computed from geom sizes and are copied over from the visual model
 so that the two models agree in every number but the geoms', lights' and names': the per-dof
 length scale ``dof_length`` [m] (read by MuJoCo's sleep detection only, off in these models) and
 the statistics ``stat.extent``, ``stat.center`` [m], ``stat.meansize`` [m] (visual scales).
+Both compiles are checked: a model whose geoms do more than draw (contacts, fluid forces) is
+refused, and the constants MuJoCo derives from the mass distribution must agree to the bit.
 """
 
 from __future__ import annotations
@@ -33,9 +36,11 @@ def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
     left edited (its geoms and lights deleted): make it for this call only.
 
     Raises:
-        ValueError: the two compiled models disagree in their bodies (a bug, not an input error).
+        ValueError: the geoms do more than draw in this model (contacts, fluid forces), or
+            the two compiled models disagree in their bodies or derived constants (a bug).
     """
     visual = spec.compile()
+    _check_geoms_only_draw(visual)
     for body in spec.bodies:
         bid = int(body.id)  # the compiled id, valid after compile()
         if bid <= 0:  # the world body carries no inertia
@@ -57,7 +62,40 @@ def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
     physics.stat.extent = visual.stat.extent
     physics.stat.center = visual.stat.center
     physics.stat.meansize = visual.stat.meansize
+    _check_same_constants(physics, visual)
     return physics, visual
+
+
+def _check_geoms_only_draw(m: mujoco.MjModel) -> None:
+    """Raise ValueError if deleting ``m``'s geoms could change its physics: contacts enabled
+    with a geom that can collide or an explicit pair, or a medium (fluid forces act on geoms)."""
+    contact_off = bool(m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT) or (
+        m.npair == 0 and not (np.any(m.geom_contype) and np.any(m.geom_conaffinity))
+    )
+    if not contact_off:
+        raise ValueError("the model has contacts: its geoms are physics, not only drawing")
+    if m.opt.density > 0.0 or m.opt.viscosity > 0.0:
+        raise ValueError("the model has a medium (fluid forces act on geoms)")
+
+
+_CONSTANTS = (
+    "dof_invweight0", "body_invweight0", "tendon_invweight0", "dof_M0", "actuator_acc0",
+    "body_subtreemass", "tendon_length0", "actuator_length0",
+)  # fmt: skip
+"""Constants MuJoCo derives at compile time from the mass distribution (the constraint
+solver's regularization reads some of them): they must not depend on the geoms."""
+
+
+def _check_same_constants(physics: mujoco.MjModel, visual: mujoco.MjModel) -> None:
+    """Raise ValueError unless the derived constants of :data:`_CONSTANTS`, ``stat.meaninertia``
+    and ``dof_length`` are equal to the bit in both models."""
+    bad = [k for k in _CONSTANTS if not np.array_equal(getattr(physics, k), getattr(visual, k))]
+    if physics.stat.meaninertia != visual.stat.meaninertia:
+        bad.append("stat.meaninertia")
+    if not np.array_equal(physics.dof_length, visual.dof_length):
+        bad.append("dof_length")
+    if bad:
+        raise ValueError(f"the model without geoms differs from the full one in {bad}")
 
 
 def _check_same_bodies(physics: mujoco.MjModel, visual: mujoco.MjModel) -> None:
