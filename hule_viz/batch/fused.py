@@ -3,8 +3,8 @@
 The thread-pool engine (``mujoco.batch.Batch``) pays a Python round trip per control period:
 the reference, the kernel's dispatch, the batch call and the bookkeeping around them cost about
 100 us per period whatever the batch size, more than the physics of two trials. Here the loop
-over periods runs inside numba: per period and trial it calls :func:`.._period._trial` (the
-same kernel, so the same numbers), then ``mj_step`` ``substeps`` times and ``mj_kinematics``
+over periods runs inside numba: per period it calls :func:`.._period.period` (each trial's
+kernel, the same numbers), then ``mj_step`` ``substeps`` times and ``mj_kinematics``
 on the session's own ``mjModel`` / ``mjData`` through their C addresses, exactly the calls of
 ``Plant.advance`` (``mujoco.mj_step(m, d, nstep=substeps)``, ``mujoco.mj_kinematics``) in the
 same order, so a fused trial equals a serial one to the bit (``tests/test_batch.py``). The
@@ -43,7 +43,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hule_viz.batch import _period as pk
-from hule_viz.batch._period import READY, _trial
+from hule_viz.batch._period import READY, period
 from hule_viz.sim._kernels import stribeck_levels
 
 log = logging.getLogger(__name__)
@@ -316,21 +316,20 @@ if _NUMBA:
                 for k in range(g_q.shape[1]):
                     g_q[g, k] = r_q[p, g, k]
                     g_qd[g, k] = r_qd[p, g, k]
+            period(
+                ids, stepped, qpos, qvel, ctrl, site_xpos, site_xmat, warn, time,
+                qadr, vadr, act, lim_qadr, ee, hand, res, tau_max, lim_lo, lim_hi, pp,
+                ring, q_prev, qd_f, tau_app, fs_state, fs_ring, fs_noise,
+                acc, v_end, x_h, acc_noise, chain_R, chain_p, chain_ax,
+                frame_R, frame_p,
+                wp, ws, cp, K_d, B_d, f_d, inv_g_rb, inv_g_act, q_start, g0, place_R,
+                place_p, axes, int_eV, int_ea, qdd_r, qd_r_prev, e_V, e_a, X_r_dot, cs,
+                C_rb, C_act, gidx, g_mode, g_x, g_R, g_xd, g_q, g_qd, ist, code, val,
+                s_B_out, s_a_out, tau_out, pend, pend_R, rows,
+            )  # fmt: skip
             ready = True
             for j in range(ids.shape[0]):
-                i = ids[j]
-                code[i] = _trial(
-                    i, stepped, qpos, qvel, ctrl, site_xpos, site_xmat, warn, time,
-                    qadr, vadr, act, lim_qadr, ee, hand, res, tau_max, lim_lo, lim_hi, pp,
-                    ring, q_prev, qd_f, tau_app, fs_state, fs_ring, fs_noise,
-                    acc, v_end, x_h, acc_noise, chain_R, chain_p, chain_ax,
-                    frame_R, frame_p,
-                    wp, ws, cp, K_d, B_d, f_d, inv_g_rb, inv_g_act, q_start, g0, place_R,
-                    place_p, axes, int_eV, int_ea, qdd_r, qd_r_prev, e_V, e_a, X_r_dot, cs,
-                    C_rb, C_act, gidx, g_mode, g_x, g_R, g_xd, g_q, g_qd, ist, val, s_B_out,
-                    s_a_out, tau_out, pend, pend_R, rows,
-                )  # fmt: skip
-                if code[i] != READY:
+                if code[ids[j]] != READY:
                     ready = False
             stepped = True
             if not ready:
