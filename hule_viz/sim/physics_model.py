@@ -57,12 +57,11 @@ def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
     for light in list(spec.lights):
         spec.delete(light)
     physics = spec.compile()
-    _check_same_bodies(physics, visual)
     physics.dof_length[:] = visual.dof_length
     physics.stat.extent = visual.stat.extent
     physics.stat.center = visual.stat.center
     physics.stat.meansize = visual.stat.meansize
-    _check_same_constants(physics, visual)
+    _check_same_physics(physics, visual)
     return physics, visual
 
 
@@ -78,36 +77,21 @@ def _check_geoms_only_draw(m: mujoco.MjModel) -> None:
         raise ValueError("the model has a medium (fluid forces act on geoms)")
 
 
-_CONSTANTS = (
+_SAME = (
+    "body_parentid", "body_mass", "body_inertia", "body_ipos", "body_iquat", "dof_bodyid",
     "dof_invweight0", "body_invweight0", "tendon_invweight0", "dof_M0", "actuator_acc0",
     "body_subtreemass", "tendon_length0", "actuator_length0",
 )  # fmt: skip
-"""Constants MuJoCo derives at compile time from the mass distribution (the constraint
-solver's regularization reads some of them): they must not depend on the geoms."""
+"""The bodies, their inertials and the constants MuJoCo derives from the mass distribution at
+compile time (the constraint solver's regularization reads some of them): they must not
+depend on the geoms."""
 
 
-def _check_same_constants(physics: mujoco.MjModel, visual: mujoco.MjModel) -> None:
-    """Raise ValueError unless the derived constants of :data:`_CONSTANTS`, ``stat.meaninertia``
-    and ``dof_length`` are equal to the bit in both models."""
-    bad = [k for k in _CONSTANTS if not np.array_equal(getattr(physics, k), getattr(visual, k))]
+def _check_same_physics(physics: mujoco.MjModel, visual: mujoco.MjModel) -> None:
+    """Raise ValueError unless the fields of :data:`_SAME` and ``stat.meaninertia`` are equal
+    to the bit in both models."""
+    bad = [k for k in _SAME if not np.array_equal(getattr(physics, k), getattr(visual, k))]
     if physics.stat.meaninertia != visual.stat.meaninertia:
         bad.append("stat.meaninertia")
-    if not np.array_equal(physics.dof_length, visual.dof_length):
-        bad.append("dof_length")
     if bad:
         raise ValueError(f"the model without geoms differs from the full one in {bad}")
-
-
-def _check_same_bodies(physics: mujoco.MjModel, visual: mujoco.MjModel) -> None:
-    """Raise ValueError unless both models have the same bodies, inertials and dofs."""
-    same = (
-        physics.nbody == visual.nbody
-        and physics.nv == visual.nv
-        and np.array_equal(physics.body_parentid, visual.body_parentid)
-        and np.array_equal(physics.body_mass, visual.body_mass)
-        and np.array_equal(physics.body_inertia, visual.body_inertia)
-        and np.array_equal(physics.body_ipos, visual.body_ipos)
-        and np.array_equal(physics.body_iquat, visual.body_iquat)
-    )
-    if not same:
-        raise ValueError("the model without geoms differs from the full one in its bodies")
