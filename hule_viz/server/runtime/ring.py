@@ -41,8 +41,7 @@ class Ring:
         self._ctr = np.ndarray((2,), np.int64, self._mem, 0)  # n, start
         self.buf = np.ndarray((capacity, width), np.float64, self._mem, 16)
         """The rows, (cap, width); row ``i`` of the stream is ``buf[i % cap]``."""
-        pages = np.ndarray((len(self._mem),), np.uint8, self._mem)
-        pages[:: mmap.PAGESIZE] = 0  # commit every page now (they are zero already)
+        self._page_bytes()[:] = 0  # commit every page now (they are zero already)
 
     @property
     def nbytes(self) -> int:
@@ -53,10 +52,13 @@ class Ring:
         """Map every page of the ring into this process (a process forked after the ring was
         made: the pages exist, only this process's page table lacks them) and return the pages
         touched. Reads only: safe while another process writes."""
-        pages = np.ndarray((len(self._mem),), np.uint8, self._mem)
-        touched = pages[:: mmap.PAGESIZE]
+        touched = self._page_bytes()
         int(touched.sum())  # one read per page maps it
         return int(touched.size)
+
+    def _page_bytes(self) -> np.ndarray:
+        """The first byte of every page of the shared memory (a strided view)."""
+        return np.ndarray((len(self._mem),), np.uint8, self._mem)[:: mmap.PAGESIZE]
 
     @property
     def n(self) -> int:
