@@ -184,11 +184,16 @@ class _TimedMujoco:
     """``mujoco`` as the plant module sees it, with ``mj_step`` timed (the physics of a period).
 
     Every other attribute is MuJoCo's own (looked up through ``__getattr__``: a fraction of a
-    microsecond more per period, alike for both profiles, counted in the rest).
+    microsecond more per period, alike for both profiles, counted in the rest). ``shadow``: a
+    (model, data) pair stepped ``nstep`` times right after each timed call; its time is kept
+    apart in ``shadow_ns`` (another plant's physics in the same place of the step: what it
+    leaves in the caches for the code that follows).
     """
 
     def __init__(self) -> None:
         self.last_ns = 0
+        self.shadow_ns = 0
+        self.shadow: tuple[mujoco.MjModel, mujoco.MjData] | None = None
 
     def __getattr__(self, name: str) -> Any:
         return getattr(mujoco, name)
@@ -196,7 +201,14 @@ class _TimedMujoco:
     def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
         t0 = time.perf_counter_ns()
         mujoco.mj_step(m, d, nstep=nstep)
-        self.last_ns = time.perf_counter_ns() - t0
+        t1 = time.perf_counter_ns()
+        self.last_ns = t1 - t0
+        if self.shadow is not None:
+            sm, sd = self.shadow
+            mujoco.mj_step(sm, sd, nstep=nstep)
+            if sd.time > 1.0:  # keep it near its start pose (nothing holds the arm up)
+                mujoco.mj_resetData(sm, sd)
+            self.shadow_ns = time.perf_counter_ns() - t1
 
 
 def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
@@ -206,15 +218,30 @@ def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
     ``ratio_at_ideal_rest`` is the able / ideal ratio the step would have if the able plant's
     rest cost what the ideal one's does: (rest_ideal + physics_able) / (rest_ideal +
     physics_ideal), the floor that the able model's physics alone sets.
+
+    A third configuration, ``ideal + able physics``, is the ideal session with the physics of
+    a separate able plant run right after its own ``mj_step`` (untimed: ``shadow``): its rest
+    is the ideal step's own code run in the caches that the able physics leaves behind.
+    ``ratio_at_shadowed_rest`` = (that rest + physics_able) / ideal step is then the floor
+    with the able physics' effect on the code around it; the able rest above it is the able
+    plant's own extra work (force sensor chain, accelerometer, larger kinematics).
     """
     import hule_viz.sim.plant as plant_mod
 
     timed = _TimedMujoco()
     saved = plant_mod.mujoco
     plant_mod.mujoco = timed  # type: ignore[assignment]
+    shadow_plant = Plant(load_model("hule7"), make_plant_config("able"))
+    shadow = (shadow_plant.m, shadow_plant.d)
+    names = ("ideal", "able", "ideal + able physics")
     try:
-        stepper = {p: _session_step("vdc", True, p) for p in ("ideal", "able")}
-        for step in stepper.values():
+        stepper = {
+            "ideal": _session_step("vdc", True, "ideal"),
+            "able": _session_step("vdc", True, "able"),
+        }
+        stepper[names[2]] = _session_step("vdc", True, "ideal")
+        for p, step in stepper.items():
+            timed.shadow = shadow if p == names[2] else None
             for _ in range(warmup):
                 step()
         tot: dict[str, list[float]] = {p: [] for p in stepper}
@@ -222,13 +249,16 @@ def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
         clock = time.perf_counter_ns
         for _ in range(rounds):
             for p, step in stepper.items():
+                timed.shadow = shadow if p == names[2] else None
                 for _ in range(max(1, steps // rounds)):
+                    timed.shadow_ns = 0
                     t0 = clock()
                     step()
-                    tot[p].append((clock() - t0) * 1e-3)
+                    tot[p].append((clock() - t0 - timed.shadow_ns) * 1e-3)
                     phys[p].append(timed.last_ns * 1e-3)
     finally:
         plant_mod.mujoco = saved  # type: ignore[assignment]
+        timed.shadow = None
     out: dict[str, Any] = {}
     for p in stepper:
         total, ph = np.asarray(tot[p]), np.asarray(phys[p])
@@ -237,9 +267,12 @@ def physics_split(steps: int, warmup: int, rounds: int) -> dict[str, Any]:
             "physics_median_us": float(np.median(ph)),
             "rest_median_us": float(np.median(total - ph)),
         }
-    i, a = out["ideal"], out["able"]
+    i, a, sh = out["ideal"], out["able"], out[names[2]]
     out["ratio"] = a["median_us"] / i["median_us"]
     out["ratio_at_ideal_rest"] = (i["rest_median_us"] + a["physics_median_us"]) / (
+        i["rest_median_us"] + i["physics_median_us"]
+    )
+    out["ratio_at_shadowed_rest"] = (sh["rest_median_us"] + a["physics_median_us"]) / (
         i["rest_median_us"] + i["physics_median_us"]
     )
     return out
@@ -389,16 +422,21 @@ def main() -> int:
     )
     sp = res["physics_split"]
     print("\nVDC session step split (a separate interleaved run, median us):")
-    print(f"{'profile':<10}{'step':>8}{'physics':>9}{'rest':>8}")
-    for p in ("ideal", "able"):
+    print(f"{'profile':<22}{'step':>8}{'physics':>9}{'rest':>8}")
+    for p in ("ideal", "able", "ideal + able physics"):
         v = sp[p]
         print(
-            f"{p:<10}{v['median_us']:>8.1f}{v['physics_median_us']:>9.1f}"
+            f"{p:<22}{v['median_us']:>8.1f}{v['physics_median_us']:>9.1f}"
             f"{v['rest_median_us']:>8.1f}"
         )
     print(
         f"able / ideal {sp['ratio']:.2f}; with the ideal plant's rest: "
         f"{sp['ratio_at_ideal_rest']:.2f} (the floor set by the able model's physics)"
+    )
+    print(
+        f"with the rest the ideal step has after an able mj_step: "
+        f"{sp['ratio_at_shadowed_rest']:.2f} (the floor with the able physics' cache footprint;"
+        f" 'ideal + able physics' steps a separate able plant after the ideal mj_step, untimed)"
     )
     if res["mj_step_us"] is not None:
         costs = res["mj_step_us"]
