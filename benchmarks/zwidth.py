@@ -3,6 +3,7 @@
     python benchmarks/zwidth.py [--workers 2] [--grid [--no-batch] [--plant able]] [--write]
     python benchmarks/zwidth.py --eps --contact --write
     python benchmarks/zwidth.py --simulate          # the scheduler on a verdict oracle
+    python benchmarks/zwidth.py --map damping --plant able   # one element of the page's map
 
 Without flags: the sub-grid b_e = 0, 30, 60 Ns/m and m_d = 0.28, 1.4 kg run three times from a
 cold start, each with ``--workers`` processes: serially (one ``session.run()`` per trial), by
@@ -17,6 +18,11 @@ trial of each, the wall ratios, and whether the results are identical (they must
             trial time, the wall time and the floor (trials x CPU per trial / workers), with the
             machine's load average beside it. --plant able: the same on the able plant.
 
+--map EL    one element of the page's map as the page computes it (``run_zwidth_session`` on the
+            session settings of a fresh page, ``--plant`` ideal or able, the paper's values, no
+            cache, ``--workers``): when the first point arrives, when the map is complete (its
+            last point: the page's curve is whole) and when the sweep ends (the interval checks
+            run after the searches), with the trials and the floor (trials x CPU / workers).
 --simulate  the sweep's real scheduler on a verdict oracle (each value's verdict threshold
             from the shipped results; it reproduces their trial counts per value exactly) in
             simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
@@ -203,6 +209,45 @@ def contact(do_write: bool) -> None:
             print("wrote:", plot_contact_compare(runs, path).relative_to(ROOT))
 
 
+def page_map(element: str, plant: str, workers: int) -> dict[str, Any]:
+    """One element of the page's map, as its button runs it, timed point by point."""
+    from hule_viz.config import SessionConfig
+    from hule_viz.plant_config import make_plant_config
+
+    cfg = SessionConfig()
+    cfg.plant = make_plant_config(plant)
+    values = list(PAPER_VALUES[element])
+    load0 = os.getloadavg()[0]
+    cpu: list[float] = []
+    points: list[float] = []
+    t0 = time.perf_counter()
+    out = zwidth.run_zwidth_session(
+        cfg, element, values, workers=workers, use_cache=False,
+        on_point=lambda *_: points.append(time.perf_counter() - t0),
+        on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    n = len(cpu)
+    per = sum(cpu) / max(1, n)
+    searched = sum(p["trials"] for p in out["points"])
+    res = {
+        "element": element, "plant": plant, "workers": workers, "values": len(values),
+        "first_point_s": points[0], "map_complete_s": points[-1], "wall_s": wall,
+        "trials": n, "search_trials": searched, "cpu_per_trial_s": per,
+        "floor_s": n * per / workers, "map_floor_s": searched * per / workers,
+        "load_average_1min": {"before": load0, "after": os.getloadavg()[0]},
+    }  # fmt: skip
+    print(
+        f"{element} map on the {plant} plant, {len(values)} values, {workers} workers, no cache:"
+        f" first point {points[0]:.1f} s, map complete {points[-1]:.1f} s, sweep done"
+        f" {wall:.1f} s (interval checks included); {n} trials ({searched} by the searches),"
+        f" CPU {per:.3f} s per trial; floors {res['map_floor_s']:.1f} s (the searches' trials)"
+        f" and {res['floor_s']:.1f} s (all) = trials x CPU per trial / workers; load average"
+        f" {load0:.1f} before, {os.getloadavg()[0]:.1f} after"
+    )
+    return res
+
+
 class _OracleExecutor:
     """Trials answered from the shipped results (a verdict threshold per value: the geometric
     middle of each final bracket) on ``workers`` simulated workers, in simulated time.
@@ -225,6 +270,8 @@ class _OracleExecutor:
         self.runs = self._seq = 0
         self.sizes: list[int] = []
         self.th: dict[tuple[str, float], tuple[float, float]] = {}
+        self.chain: dict[tuple[str, str], int] = {}
+        """(element, criterion) -> search trials it waited for, one after the other."""
         for path in sorted((ROOT / "assets" / "zwidth" / "cache").glob("hule7_*.json")):
             r = json.loads(path.read_text())["result"]
             for p in r["points"]:
@@ -238,6 +285,9 @@ class _OracleExecutor:
         import concurrent.futures as cf
 
         fut: cf.Future[Any] = cf.Future()
+        if priority == 0:  # a search's trial: one more link in each asking criterion's chain
+            for c in need:
+                self.chain[(el, c)] = self.chain.get((el, c), 0) + 1
         self._heap.heappush(self.queue, (priority, self._seq, (el, v, k), fut))
         self._seq += 1
         return fut
@@ -292,6 +342,7 @@ def simulate(workers: int) -> None:
     print(f"simulated, {workers} workers, 3 interval checks per element; CPU per trial"
           " 0.283 + 0.377/n s (threads mode, batch n) or 0.24 s (fused)")  # fmt: skip
     for name, jobs in grids.items():
+        chains: dict[tuple[str, str], int] = {}
         runs = (
             ("old: chunks, threads", "chunks", old, 0),
             ("now: ranked, fused", "ranked", flat, 0),
@@ -299,11 +350,26 @@ def simulate(workers: int) -> None:
         )
         for label, policy, cost, lookahead in runs:
             ex = _OracleExecutor(policy, cost, workers)
+            last: list[float] = [0.0]
+
+            def point(
+                _el: str, _p: Any, ex: _OracleExecutor = ex, last: list[float] = last
+            ) -> None:
+                last[0] = ex.t
+
             zwidth.run_sweeps(ZwidthSettings(), jobs, executor=ex, interval_points=3,
-                              lookahead=lookahead)  # fmt: skip
+                              lookahead=lookahead, on_point=point)  # fmt: skip
             print(f"  {name:8s} {label:22s}: {ex.runs} trials, mean batch"
-                  f" {ex.runs / max(1, len(ex.sizes)):.2f}, {ex.t:5.1f} s, workers busy"
+                  f" {ex.runs / max(1, len(ex.sizes)):.2f}, {ex.t:5.1f} s (last point at"
+                  f" {last[0]:5.1f} s), workers busy"
                   f" {ex.busy / (workers * max(ex.t, 1e-9)):.0%}")  # fmt: skip
+            if lookahead == 0 and policy == "ranked":
+                chains = dict(ex.chain)
+        (el, c), n = max(chains.items(), key=lambda kv: kv[1])
+        print(f"  {'':8s} longest chain: {el} {c}, {n} search trials one after the other"
+              f" (each value's search starts from the previous one's result): the map cannot be"
+              f" complete before {n} x CPU per trial = {n * flat(1):.1f} s at 0.24 s, whatever"
+              f" the number of workers")  # fmt: skip
 
 
 def main() -> None:
@@ -317,6 +383,8 @@ def main() -> None:
                     help="the grid's trials in lockstep batches (default) or serially")  # fmt: skip
     ap.add_argument("--checks", type=int, default=3, help="interval checks per element")
     ap.add_argument("--plant", default="ideal", help="plant profile of the grid (ideal, able)")
+    ap.add_argument("--map", choices=sorted(PAPER_VALUES), default=None,
+                    help="one element of the page's map, timed point by point")  # fmt: skip
     ap.add_argument("--simulate", action="store_true",
                     help="the scheduler on a verdict oracle, simulated time")  # fmt: skip
     args = ap.parse_args()
@@ -326,6 +394,9 @@ def main() -> None:
         ap.error("--write stores the standard (ideal plant) results only")
     if args.simulate:
         simulate(args.workers)
+        return
+    if args.map:
+        page_map(args.map, args.plant, args.workers)
         return
     if args.grid:
         settings = ZwidthSettings()
