@@ -52,7 +52,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from hule_viz.config import EnvConfig
 from hule_viz.plant_config import PlantConfig
@@ -249,6 +248,8 @@ def kalman_gains(T: float, jerk: float, pos_noise: float) -> tuple[np.ndarray, n
     Q = np.outer(G, G) * jerk * jerk
     H = np.array([[1.0, 0.0, 0.0]])
     R = np.array([[pos_noise * pos_noise]])
+    import scipy.linalg  # here: only this estimator needs it (a tenth of a second to import)
+
     P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
     K = (P @ H.T / (H @ P @ H.T + R)).ravel()
     return F, K
