@@ -24,13 +24,20 @@ try:
     from numba import prange
 except ImportError:  # pragma: no cover - numba is a declared dependency
     prange = range  # type: ignore[misc,assignment]
-from hule_viz.batch.kinematics import frame_kinematics
+from hule_viz.batch.kinematics import frame_kinematics_into
 from hule_viz.control._kernels import (
-    nal_taylor_step,
-    orientation_error,
-    phi_from_factor,
-    vdc_task_velocity,
-    vdc_torques,
+    KIN_COLS,
+    vdc_task_velocity_into,
+    vdc_torques_into,
+)
+from hule_viz.control._kernels_linalg import (
+    NMAX,
+    izz_from_factor_into,
+    local1,
+    local2,
+    nal_taylor_into,
+    orientation_error_into,
+    phi_from_factor_into,
 )
 from hule_viz.sim._kernels import (
     encoder_sample,
@@ -87,6 +94,8 @@ NIS = 10
 # elements, acceleration estimators
 EL_NONE, EL_DAMPING, EL_MASS, EL_TDPA = range(4)
 EST_FILTERED, EST_ACCELEROMETER = range(2)
+
+_N6, _N10, _N16 = 6 * NMAX, 10 * NMAX, 16 * NMAX  # stack work arrays of (6 | 10 | 16, n)
 
 ROW = 36
 """Trace row width of the 7-DoF session (t, phase, f_c, E_c, E_hat, delta, delta_true, v, a,
@@ -189,7 +198,8 @@ def _finish(i, qvel, qpos, site_xpos, site_xmat, warn, vadr, ee, pp, wp, ws, ist
     row[6] = d_next
     for k in range(3):
         row[10 + k] = xt[k]
-    e_o = orientation_error(pend_R[i], site_xmat[i, ee].reshape((3, 3)))
+    e_o = local1(3)
+    orientation_error_into(pend_R[i], site_xmat[i, ee].reshape((3, 3)), e_o)
     for k in range(3):
         row[16 + k] = e_o[k]
     r = ist[i, I_NROWS]
@@ -213,7 +223,6 @@ def _trial(  # type: ignore[no-untyped-def]
 ):  # fmt: skip
     """One trial's share of :func:`period`; returns its status code."""
     n = qadr.shape[0]
-    zero6 = np.zeros(6)
     if stepped:
         c = _finish(i, qvel, qpos, site_xpos, site_xmat, warn, vadr, ee, pp, wp, ws, ist,
                     val, pend, pend_R, rows, acc, v_end, x_h)  # fmt: skip
@@ -243,8 +252,17 @@ def _trial(  # type: ignore[no-untyped-def]
             for r in range(3):
                 f_h[r] += pp[i, P_FSNOISE] * fs_noise[i, k, r]
             ist[i, I_FSK] = k + 1
-    # ---- kinematics, wall
-    x, R, J = frame_kinematics(q, chain_R, chain_p, chain_ax, frame_R, frame_p)
+    # ---- kinematics, wall (the work arrays on the stack: see _kernels_linalg.local1)
+    small = n <= NMAX
+    sn = (local1(NMAX) if small else np.empty(n))[:n]
+    cn = (local1(NMAX) if small else np.empty(n))[:n]
+    for k in range(n):  # sin q, cos q: shared by both kinematics
+        sn[k] = np.sin(q[k])
+        cn[k] = np.cos(q[k])
+    x = local1(3)
+    R = local2(3, 3)
+    J = (local1(_N6) if small else np.empty(6 * n))[: 6 * n].reshape((6, n))
+    frame_kinematics_into(sn, cn, chain_R, chain_p, chain_ax, frame_R, frame_p, x, R, J)
     a_acc = 0.0
     if w[W_EST] != EST_FILTERED:  # VirtualWall._accelerometer: -n.a + noise + bias
         a_acc = -((w[W_N0] * acc[i, 0] + w[W_N1] * acc[i, 1]) + w[W_N2] * acc[i, 2])
@@ -254,11 +272,12 @@ def _trial(  # type: ignore[no-untyped-def]
             ist[i, I_AK] = k + 1
         a_acc = a_acc + w[W_ABIAS]
     f_c, delta, v, a, f_damp, inside = _wall_update(w, ws[i], x, T, a_acc)
-    fc6 = np.empty(6)
+    fc6 = local1(6)
     fc6[0], fc6[1], fc6[2] = w[W_N0] * f_c, w[W_N1] * f_c, w[W_N2] * f_c
     fc6[3], fc6[4], fc6[5] = 0.0 * f_c, 0.0 * f_c, 0.0 * f_c
-    xd = np.zeros(6)
+    xd = local1(6)
     for r in range(6):
+        xd[r] = 0.0
         for k in range(n):
             xd[r] += J[r, k] * qd[k]
     # ---- the pending trace row (completed after the physics)
@@ -275,8 +294,9 @@ def _trial(  # type: ignore[no-untyped-def]
     pend_R[i] = g_R[g]
     # ---- required velocity (eq. 18, 23-24, or the joint regulator)
     c = cp[i]
+    qd_r = (local1(NMAX) if small else np.empty(n))[:n]
+    fd = local1(6)
     if g_mode[g] == 0:
-        qd_r = np.empty(n)
         for k in range(n):
             qd_r[k] = g_qd[g, k] + c[C_LAMBDA] * (g_q[g, k] - q[k])
         for r in range(6):
@@ -284,46 +304,62 @@ def _trial(  # type: ignore[no-untyped-def]
             for k in range(n):
                 acc += J[r, k] * qd_r[k]
             X_r_dot[i, r] = acc
-        fd = zero6
+            fd[r] = 0.0
     else:
-        u = np.zeros(n)
+        u = (local1(NMAX) if small else np.empty(n))[:n]
+        for k in range(n):
+            u[k] = 0.0
         if c[C_KNULL] != 0.0:
             for k in range(n):
                 u[k] = c[C_KNULL] * (q_start[k] - q[k])
-        fd = f_d[i]
+        for r in range(6):
+            fd[r] = f_d[i, r]
+        X = local1(6)
         try:
-            qd_r, X, p_T7 = vdc_task_velocity(
-                J, x, R, xd, g_x[g], g_R[g], g_xd[g], f_h, fc6, fd, K_d[i], B_d[i], u
+            p_T7 = vdc_task_velocity_into(
+                J, x, R, xd, g_x[g], g_R[g], g_xd[g], f_h, fc6, fd, K_d[i], B_d[i], u, qd_r, X
             )
         except Exception:  # solve_spd6: J J^T singular
             return SINGULAR
-        X_r_dot[i] = X
+        for r in range(6):
+            X_r_dot[i, r] = X[r]
         cs[i, CS_PT7] = p_T7
     if cs[i, CS_PREV] == 0.0:
         qd_r_prev[i] = qd_r
         cs[i, CS_PREV] = 1.0
     # ---- torques (eq. 14) and the integrators
-    phi = phi_from_factor(C_rb[i])
-    I_m_hat = np.ascontiguousarray(phi_from_factor(C_act[i])[:, 6])
-    tau, eV, ea, s_B, s_a = vdc_torques(
-        q, qd, qd_r, qd_r_prev[i], qdd_r[i], c[C_BETA], T, phi, I_m_hat, int_eV[i],
+    phi = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
+    phi_from_factor_into(C_rb[i], phi)
+    I_m_hat = (local1(NMAX) if small else np.empty(n))[:n]
+    izz_from_factor_into(C_act[i], I_m_hat)
+    tau = (local1(NMAX) if small else np.empty(n))[:n]
+    s_B = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
+    s_a = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
+    for k in range(n):
+        for r in range(10):
+            s_a[k, r] = 0.0
+    vdc_torques_into(
+        sn, cn, qd, qd_r, qd_r_prev[i], qdd_r[i], c[C_BETA], T, phi, I_m_hat, int_eV[i],
         int_ea[i], c[C_KD], c[C_KI], c[C_kd], c[C_kI], fd, x, g0, place_R, place_p, axes,
+        local2(0, KIN_COLS), tau, e_V[i], e_a[i], s_B, s_a,
     )  # fmt: skip
-    e_V[i] = eV
-    e_a[i] = ea
     qd_r_prev[i] = qd_r
     # ---- adaptation (Lemma 1), NaturalAdaptation.step's kernel branch
+    C_new = (local1(_N16) if small else np.empty(16 * n))[: 16 * n].reshape((n, 4, 4))
+    kg = (local1(NMAX) if small else np.empty(n))[:n]
     if c[C_FROZEN_RB] == 0.0:
-        C_new, ok = nal_taylor_step(C_rb[i], s_B, (0.5 * T) * inv_g_rb[i], 1e-3)
-        if not ok:
+        for k in range(n):
+            kg[k] = (0.5 * T) * inv_g_rb[i, k]
+        if not nal_taylor_into(C_rb[i], s_B, kg, 1e-3, C_new):
             s_B_out[i] = s_B
             s_a_out[i] = s_a
             tau_out[i] = tau
             return NAL_RB
         C_rb[i] = C_new
     if c[C_FROZEN_ACT] == 0.0:
-        C_new, ok = nal_taylor_step(C_act[i], s_a, (0.5 * T) * inv_g_act[i], 1e-3)
-        if not ok:
+        for k in range(n):
+            kg[k] = (0.5 * T) * inv_g_act[i, k]
+        if not nal_taylor_into(C_act[i], s_a, kg, 1e-3, C_new):
             s_a_out[i] = s_a
             tau_out[i] = tau
             return NAL_ACT

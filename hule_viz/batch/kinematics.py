@@ -26,8 +26,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hule_viz._jit import njit
+from hule_viz.control._kernels_linalg import NMAX, local2, local3
 
-__all__ = ["Chain", "chain_of", "frame_kinematics"]
+__all__ = ["Chain", "chain_of", "frame_kinematics", "frame_kinematics_into"]
 
 _AXIS = {"RX": 0, "RY": 1, "RZ": 2}
 
@@ -92,13 +93,28 @@ def frame_kinematics(q, place_R, place_p, axis, frame_R, frame_p):  # type: igno
     J is LOCAL_WORLD_ALIGNED, linear rows first: what ``Kinematics.update`` returns.
     """
     n = q.shape[0]
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    J = np.empty((6, n))
-    L = np.empty((3, 3))
+    sn = np.empty(n)
+    cn = np.empty(n)
     for i in range(n):
-        s = np.sin(q[i])
-        c = np.cos(q[i])
+        sn[i] = np.sin(q[i])
+        cn[i] = np.cos(q[i])
+    x = np.empty(3)
+    Rf = np.empty((3, 3))
+    J = np.empty((6, n))
+    frame_kinematics_into(sn, cn, place_R, place_p, axis, frame_R, frame_p, x, Rf, J)
+    return x, Rf, J
+
+
+@njit(cache=True, fastmath=False)
+def frame_kinematics_into(sn, cn, place_R, place_p, axis, frame_R, frame_p, x, Rf, J):  # type: ignore[no-untyped-def]
+    """:func:`frame_kinematics` from sin q and cos q (n,) into x (3,), Rf (3, 3), J (6, n)."""
+    n = sn.shape[0]
+    R = local3(NMAX, 3, 3) if n <= NMAX else np.empty((n, 3, 3))
+    p = local2(NMAX, 3) if n <= NMAX else np.empty((n, 3))
+    L = local2(3, 3)
+    for i in range(n):
+        s = sn[i]
+        c = cn[i]
         ax = axis[i]
         P = place_R[i]
         if ax == 0:
@@ -146,8 +162,6 @@ def frame_kinematics(q, place_R, place_p, axis, frame_R, frame_p):  # type: igno
         p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
         J[0, i], J[1, i], J[2, i] = p1 * w2 - p2 * w1, p2 * w0 - p0 * w2, p0 * w1 - p1 * w0
         J[3, i], J[4, i], J[5, i] = w0, w1, w2
-    x = np.empty(3)
-    Rf = np.empty((3, 3))
     last = n - 1
     for r in range(3):
         x[r] = p[last, r] + _sum3(
@@ -165,4 +179,3 @@ def frame_kinematics(q, place_R, place_p, axis, frame_R, frame_p):  # type: igno
         J[0, i] -= x[1] * w2 - x[2] * w1
         J[1, i] -= x[2] * w0 - x[0] * w2
         J[2, i] -= x[0] * w1 - x[1] * w0
-    return x, Rf, J

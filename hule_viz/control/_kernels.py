@@ -4,6 +4,10 @@ At 1 kHz over 7 links the numpy formulation of :mod:`hule_viz.control.vdc` pays 
 interpreter overhead per array operation; these kernels do the same arithmetic in one compiled
 call. ``tests/test_vdc.py`` checks them against the numpy reference to rounding level.
 If numba is not importable, ``AVAILABLE`` is False and the numpy path is used.
+
+The kernels that return arrays have ``*_into`` twins writing into the caller's arrays, whose
+work arrays are on the stack (:mod:`hule_viz.control._kernels_linalg`): the same operations
+in the same order, without an allocation (the compiled batch period calls these).
 """
 
 from __future__ import annotations
@@ -12,9 +16,18 @@ import numpy as np
 
 from hule_viz._jit import AVAILABLE, njit
 from hule_viz.control._kernels_linalg import (
+    NMAX,
+    local1,
+    local2,
+    local3,
     log3,
     min_norm_correction,
+    min_norm_correction_into,
+    nal_taylor_into,
+    nal_taylor_step,
     orientation_error,
+    orientation_error_into,
+    phi_from_factor,
     solve_spd6,
 )
 
@@ -22,20 +35,25 @@ __all__ = [
     "AVAILABLE",
     "KIN_COLS",
     "chain_kinematics",
+    "chain_kinematics_into",
     "impedance_task",
     "log3",
     "min_norm_correction",
+    "nal_taylor_into",
     "nal_taylor_step",
     "orientation_error",
     "phi_from_factor",
     "solve_spd6",
     "vdc_forces",
     "vdc_forces_cut",
+    "vdc_forces_into",
     "vdc_step",
     "vdc_step_cut",
     "vdc_task_velocity",
+    "vdc_task_velocity_into",
     "vdc_torques",
     "vdc_torques_cut",
+    "vdc_torques_into",
 ]
 
 
@@ -69,17 +87,35 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
     wrench f_d), the numbers the virtual power flows of Appendix B are made of
     (:mod:`hule_viz.control._kernels_vpf`).
     """
-    keep = F_r.shape[0] > 0
     n = qd.shape[0]
     e_V = np.zeros((n, 6))
     s_B = np.zeros((n, 10))
-    Fw = np.zeros((n, 6))
-    V = np.zeros(6)
-    Vr = np.zeros(6)
-    dVr = np.zeros(6)
-    W = np.zeros((6, 10))
-    b = np.empty((3, 6))  # rows: V, V_r, dV_r in body coordinates (all rewritten per link)
-    F = np.empty(6)  # the body wrench of link i (rewritten per link: no allocation in the loop)
+    tau = np.zeros(n)
+    vdc_forces_into(
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, F_r, e_V, s_B, tau
+    )
+    return tau, e_V, s_B
+
+
+@njit(cache=True, fastmath=False)
+def vdc_forces_into(  # type: ignore[no-untyped-def]
+    Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, F_r, e_V, s_B, tau
+):
+    """:func:`vdc_forces_cut` writing its results into e_V (n, 6), s_B (n, 10) and tau (n,)
+    (every element is written)."""
+    keep = F_r.shape[0] > 0
+    n = qd.shape[0]
+    Fw = local2(NMAX, 6) if n <= NMAX else np.empty((n, 6))
+    V = local1(6)
+    Vr = local1(6)
+    dVr = local1(6)
+    W = local2(6, 10)
+    for k in range(6):
+        V[k] = Vr[k] = dVr[k] = 0.0
+        for c in range(10):
+            W[k, c] = 0.0  # the entries not written below stay zero for every link
+    b = local2(3, 6)  # rows: V, V_r, dV_r in body coordinates (all rewritten per link)
+    F = local1(6)  # the body wrench of link i (rewritten per link)
     for i in range(n):
         for k in range(6):
             V[k] += Jw[k, i] * qd[i]
@@ -87,7 +123,8 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
             dVr[k] += Jw[k, i] * qdd_r[i] + dJw[k, i] * qd_r[i]
         # world (about the origin) -> body: v_B = R^T (v + w x p), w_B = R^T w
         px, py, pz = p[i, 0], p[i, 1], p[i, 2]
-        for r, src in enumerate((V, Vr, dVr)):
+        for r in range(3):
+            src = V if r == 0 else (Vr if r == 1 else dVr)
             c0, c1, c2 = _cross(src[3], src[4], src[5], px, py, pz)
             lv0, lv1, lv2 = src[0] + c0, src[1] + c1, src[2] + c2
             for a in range(3):
@@ -109,7 +146,6 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
         c0, c1, c2 = _cross(w0, w1, w2, u0, u1, u2)
         al0, al1, al2 = av0 + c0 + g_0, av1 + c1 + g_1, av2 + c2 + g_2
         be0, be1, be2 = aw0 + e0, aw1 + e1, aw2 + e2
-        W[:, :] = 0.0
         W[0, 0], W[1, 0], W[2, 0] = al0, al1, al2
         # force rows, h: S(a_w) + S(w) S(w_r); S(w)S(w_r) = w_r w^T - (w . w_r) E3
         wz = w0 * z0 + w1 * z1 + w2 * z2
@@ -161,10 +197,9 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
         Fw[i, 5] += c2
     # tip wrench ^{T7}F_r = f_d at the end effector, then the cut wrenches tip to base
     c0, c1, c2 = _cross(x_ee[0], x_ee[1], x_ee[2], f_d[0], f_d[1], f_d[2])
-    cut = np.empty(6)
+    cut = local1(6)
     cut[0], cut[1], cut[2] = f_d[0], f_d[1], f_d[2]
     cut[3], cut[4], cut[5] = f_d[3] + c0, f_d[4] + c1, f_d[5] + c2
-    tau = np.zeros(n)
     for i in range(n - 1, -1, -1):
         acc = 0.0
         for k in range(6):
@@ -174,75 +209,6 @@ def vdc_forces_cut(  # type: ignore[no-untyped-def]
             for k in range(6):
                 F_r[i, k] = cut[k]
         tau[i] = acc
-    return tau, e_V, s_B
-
-
-@njit(cache=True, fastmath=False)
-def nal_taylor_step(C, s, k, theta_max):  # type: ignore[no-untyped-def]
-    """C+ = C expm(B), B = k_i C^T S(s_i) C, by a degree-4 Taylor series (nal.py, Lemma 1).
-
-    C (n, 4, 4), s (n, 10), k (n,) = dt / (2 gamma). Returns (C+, ok); ok is False when some
-    ||B||_F exceeds ``theta_max`` or C+ is not finite (the caller then takes the exact
-    eigendecomposition path, which reports an overflow).
-    """
-    n = C.shape[0]
-    out = np.empty_like(C)
-    S = np.zeros((4, 4))
-    B = np.zeros((4, 4))
-    M = np.zeros((4, 4))
-    T = np.zeros((4, 4))
-    for i in range(n):
-        sm, sh0, sh1, sh2 = s[i, 0], s[i, 1], s[i, 2], s[i, 3]
-        gxx, gyy, gzz = s[i, 4], s[i, 5], s[i, 6]
-        gxy, gyz, gxz = 0.5 * s[i, 7], 0.5 * s[i, 8], 0.5 * s[i, 9]
-        tr = gxx + gyy + gzz
-        S[0, 0], S[1, 1], S[2, 2] = tr - gxx, tr - gyy, tr - gzz
-        S[0, 1] = S[1, 0] = -gxy
-        S[1, 2] = S[2, 1] = -gyz
-        S[0, 2] = S[2, 0] = -gxz
-        S[0, 3] = S[3, 0] = 0.5 * sh0
-        S[1, 3] = S[3, 1] = 0.5 * sh1
-        S[2, 3] = S[3, 2] = 0.5 * sh2
-        S[3, 3] = sm
-        # B = k C^T S C
-        for a in range(4):
-            for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += S[a, c] * C[i, c, b]
-                T[a, b] = acc
-        theta = 0.0
-        for a in range(4):
-            for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += C[i, c, a] * T[c, b]
-                B[a, b] = k[i] * acc
-                theta += B[a, b] * B[a, b]
-        if not theta <= theta_max * theta_max:  # also catches NaN
-            return out, False
-        # M = I + B (I + B/2 (I + B/3 (I + B/4))) (Horner)
-        for coef in (0.25, 1.0 / 3.0, 0.5, 1.0):
-            for a in range(4):
-                for b in range(4):
-                    acc = 0.0
-                    if coef == 0.25:
-                        acc = B[a, b] * coef
-                    else:
-                        for c in range(4):
-                            acc += B[a, c] * M[c, b]
-                        acc *= coef
-                    T[a, b] = acc + (1.0 if a == b else 0.0)
-            M[:, :] = T
-        for a in range(4):
-            for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += C[i, a, c] * M[c, b]
-                if not np.isfinite(acc):
-                    return out, False  # the caller's exact path reports the overflow
-                out[i, a, b] = acc
-    return out, True
 
 
 @njit(cache=True, fastmath=False)
@@ -255,15 +221,29 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
     first) and its time derivative dJw (6, n) at joint velocities qd.
     """
     n = q.shape[0]
+    sn = np.empty(n)
+    cn = np.empty(n)
+    for i in range(n):
+        sn[i] = np.sin(q[i])
+        cn[i] = np.cos(q[i])
     R = np.zeros((n, 3, 3))
     p = np.zeros((n, 3))
     Jw = np.zeros((6, n))
     dJw = np.zeros((6, n))
+    chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw)
+    return R, p, Jw, dJw
+
+
+@njit(cache=True, fastmath=False)
+def chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw):  # type: ignore[no-untyped-def]
+    """:func:`chain_kinematics` from sin q and cos q (n,) into R, p, Jw and dJw (rows or
+    columns i < n written)."""
+    n = qd.shape[0]
     # 3x3 products written out: numba's @ calls BLAS, ~1 us per call at this size
-    A = np.empty((3, 3))
-    Rot = np.empty((3, 3))
-    a = np.empty(3)
-    pi = np.empty(3)
+    A = local2(3, 3)
+    Rot = local2(3, 3)
+    a = local1(3)
+    pi = local1(3)
     w0 = w1 = w2 = 0.0  # world angular velocity of the parent link
     v0 = v1 = v2 = 0.0  # world velocity of the parent joint origin
     pp0 = pp1 = pp2 = 0.0
@@ -288,16 +268,16 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
                     + R[i - 1, r, 2] * place_p[i, 2]
                 )
         ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
-        c, sn = np.cos(q[i]), np.sin(q[i])
+        c, sn_i = cn[i], sn[i]
         C1 = 1.0 - c
         Rot[0, 0] = c + ux * ux * C1
-        Rot[0, 1] = ux * uy * C1 - uz * sn
-        Rot[0, 2] = ux * uz * C1 + uy * sn
-        Rot[1, 0] = uy * ux * C1 + uz * sn
+        Rot[0, 1] = ux * uy * C1 - uz * sn_i
+        Rot[0, 2] = ux * uz * C1 + uy * sn_i
+        Rot[1, 0] = uy * ux * C1 + uz * sn_i
         Rot[1, 1] = c + uy * uy * C1
-        Rot[1, 2] = uy * uz * C1 - ux * sn
-        Rot[2, 0] = uz * ux * C1 - uy * sn
-        Rot[2, 1] = uz * uy * C1 + ux * sn
+        Rot[1, 2] = uy * uz * C1 - ux * sn_i
+        Rot[2, 0] = uz * ux * C1 - uy * sn_i
+        Rot[2, 1] = uz * uy * C1 + ux * sn_i
         Rot[2, 2] = c + uz * uz * C1
         for r in range(3):
             for cc in range(3):
@@ -321,7 +301,6 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
         w0, w1, w2 = w0 + a[0] * qd[i], w1 + a[1] * qd[i], w2 + a[2] * qd[i]
         v0, v1, v2 = vi0, vi1, vi2
         pp0, pp1, pp2 = pi[0], pi[1], pi[2]
-    return R, p, Jw, dJw
 
 
 KIN_COLS = 33
@@ -378,16 +357,25 @@ def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u): 
     X_r' = xd_d + B_d^-1 (K_d e + f_d - f), qd_r = u + J^T (J J^T)^-1 (X_r' - J u) (u = 0:
     eq. 18 exactly), p_T7 = (X_r' - xd) . (f_d - f) (eq. B.8).
     """
-    lw = orientation_error(R_d, R)
+    qd_r = np.empty(J.shape[1])
     X = np.empty(6)
+    p_T7 = vdc_task_velocity_into(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u, qd_r, X)
+    return qd_r, X, p_T7
+
+
+@njit(cache=True, fastmath=False)
+def vdc_task_velocity_into(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u, qd_r, X):  # type: ignore[no-untyped-def]
+    """:func:`vdc_task_velocity` into qd_r (n,) and X (6,); returns p_T7 [W]."""
+    lw = local1(3)
+    orientation_error_into(R_d, R, lw)
     p_T7 = 0.0
     for k in range(6):
         e = x_d[k] - x[k] if k < 3 else lw[k - 3]
         df = f_d[k] + (f_h[k] + f_c[k])  # f_d - f
         X[k] = xd_d[k] + (K_d[k] * e + df) / B_d[k]
         p_T7 += (X[k] - xd[k]) * df
-    qd_r = min_norm_correction(J, X, u)
-    return qd_r, X, p_T7
+    min_norm_correction_into(J, X, u, qd_r)
+    return p_T7
 
 
 @njit(cache=True, fastmath=False)
@@ -418,15 +406,47 @@ def vdc_torques_cut(  # type: ignore[no-untyped-def]
     it has no rows: the chain kinematics and the required cut wrenches the torques were
     computed from (the virtual power flows of Appendix B are made of these numbers)."""
     n = q.shape[0]
+    sn = local1(NMAX) if n <= NMAX else np.empty(n)
+    cn = local1(NMAX) if n <= NMAX else np.empty(n)
+    for i in range(n):
+        sn[i] = np.sin(q[i])
+        cn[i] = np.cos(q[i])
+    tau = np.empty(n)
+    e_V = np.zeros((n, 6))
+    e_a = np.empty(n)
+    s_B = np.zeros((n, 10))
+    s_a = np.zeros((n, 10))
+    vdc_torques_into(
+        sn, cn, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
+        K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes, kin, tau, e_V, e_a, s_B, s_a,
+    )  # fmt: skip
+    return tau, e_V, e_a, s_B, s_a
+
+
+@njit(cache=True, fastmath=False)
+def vdc_torques_into(  # type: ignore[no-untyped-def]
+    sn, cn, qd, qd_r, qd_r_prev, qdd_r, beta, T, phi, I_m_hat, int_eV, int_ea,
+    K_D, K_I, k_d, k_I, f_d, x_ee, g0, place_R, place_p, axes, kin, tau, e_V, e_a, s_B, s_a,
+):  # fmt: skip
+    """:func:`vdc_torques_cut` from sin q and cos q (n,), into tau (n,), e_V (n, 6), e_a (n,),
+    s_B (n, 10) and s_a (n, 10) (column 6 of s_a written, the others left as they are)."""
+    n = qd.shape[0]
     keep = kin.shape[0] > 0
     for i in range(n):
         qdd_r[i] += beta * ((qd_r[i] - qd_r_prev[i]) / T - qdd_r[i])
-    tau_a_r, e_V, s_B = vdc_step_cut(
-        q, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin
-    )
-    tau = np.empty(n)
-    e_a = np.empty(n)
-    s_a = np.zeros((n, 10))
+    small = n <= NMAX
+    R = local3(NMAX, 3, 3) if small else np.empty((n, 3, 3))
+    p = local2(NMAX, 3) if small else np.empty((n, 3))
+    Jw = local2(6, NMAX) if small else np.empty((6, n))
+    dJw = local2(6, NMAX) if small else np.empty((6, n))
+    tau_a_r = local1(NMAX) if small else np.empty(n)
+    chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw)
+    if keep:
+        _keep(R, p, Jw, dJw, qd, qd_r, kin)
+    vdc_forces_into(
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30],
+        e_V, s_B, tau_a_r,
+    )  # fmt: skip
     for i in range(n):
         e = qd_r[i] - qd[i]
         e_a[i] = e
@@ -437,28 +457,6 @@ def vdc_torques_cut(  # type: ignore[no-untyped-def]
         int_ea[i] += e * T
         for k in range(6):
             int_eV[i, k] += e_V[i, k] * T
-    return tau, e_V, e_a, s_B, s_a
-
-
-@njit(cache=True, fastmath=False)
-def phi_from_factor(C):  # type: ignore[no-untyped-def]
-    """phi (n, 10) of L = C C^T (Lemma 1's inverse map, I_o = tr(Sigma) E3 - Sigma)."""
-    n = C.shape[0]
-    out = np.empty((n, 10))
-    L = np.zeros((4, 4))
-    for i in range(n):
-        for a in range(4):
-            for b in range(a, 4):
-                acc = 0.0
-                for c in range(4):
-                    acc += C[i, a, c] * C[i, b, c]
-                L[a, b] = acc
-        tr = L[0, 0] + L[1, 1] + L[2, 2]
-        out[i, 0] = L[3, 3]
-        out[i, 1], out[i, 2], out[i, 3] = L[0, 3], L[1, 3], L[2, 3]
-        out[i, 4], out[i, 5], out[i, 6] = tr - L[0, 0], tr - L[1, 1], tr - L[2, 2]
-        out[i, 7], out[i, 8], out[i, 9] = -L[0, 1], -L[1, 2], -L[0, 2]
-    return out
 
 
 @njit(cache=True, fastmath=False)

@@ -1,26 +1,135 @@
 """Small compiled linear-algebra and rotation kernels shared by the controllers (numba).
 
-Split from :mod:`hule_viz.control._kernels` (which re-exports every name here): the Cholesky
-solve of eq. 18's J J^T, the minimum-norm correction, and the rotation logarithm used for the
-orientation error of eq. 23. Same arithmetic as before the split, operation for operation.
+Split from :mod:`hule_viz.control._kernels` (which re-exports the public kernels here): the
+Cholesky solve of eq. 18's J J^T, the minimum-norm correction, the rotation logarithm used for
+the orientation error of eq. 23, and the natural adaptation law's Taylor step and factor map
+(Lemma 1). Same arithmetic as before the split, operation for operation.
+
+A kernel ``f`` that returns arrays has a twin ``f_into`` that writes them into arrays the
+caller hands in (``f`` allocates them and calls it): the compiled period of a batch
+(:mod:`hule_viz.batch._period`) keeps its work arrays on the stack that way.
+
+The work arrays of the compiled kernels: :func:`local1`, :func:`local2`, :func:`local3`
+give a float64 array of a constant shape in the calling function's stack frame, with no owner
+(no allocation, no reference counting; numba knows the shape, LLVM unrolls the loops over it
+and keeps small ones in registers). Such an array lives as long as that call: never return or
+store one (or a view of it); hand it to a callee only for the callee's own work or output.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from hule_viz._jit import njit
+from hule_viz._jit import AVAILABLE, njit
 
-__all__ = ["log3", "min_norm_correction", "orientation_error", "solve_spd6"]
+__all__ = [
+    "NMAX",
+    "izz_from_factor_into",
+    "local1",
+    "local2",
+    "local3",
+    "log3",
+    "log3_into",
+    "min_norm_correction",
+    "min_norm_correction_into",
+    "nal_taylor_into",
+    "nal_taylor_step",
+    "orientation_error",
+    "orientation_error_into",
+    "phi_from_factor",
+    "phi_from_factor_into",
+    "solve_spd6",
+    "solve_spd6_into",
+]
+
+
+NMAX = 16
+"""Links of the longest chain whose per-link work arrays live on the stack (longer: heap)."""
+
+
+def _local_array(*dims: int) -> Any:
+    """Python fallback of the ``local*`` intrinsics (numba missing): a fresh array."""
+    return np.empty(dims)
+
+
+if AVAILABLE:
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    def _intrinsic(f: Any) -> Any:
+        """numba's ``intrinsic`` (typed as Any: its call signature is the codegen's arguments)."""
+        return intrinsic(f)
+
+    def _local_typer(shape: tuple[Any, ...]) -> Any:
+        """Signature and code of a stack array of the literal shape ``shape``."""
+        if not all(isinstance(t, types.IntegerLiteral) for t in shape):
+            return None
+        dims = [int(t.literal_value) for t in shape]
+        arrty = types.Array(types.float64, len(dims), "C")
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            size = 1
+            for d in dims:
+                size *= d
+            # in the entry block: one slot per call of the function, reused by loops
+            data = cgutils.alloca_once(builder, ir.DoubleType(), size=size)
+            intp = context.get_value_type(types.intp)
+            strides: list[int] = []
+            step = 8
+            for d in reversed(dims):
+                strides.insert(0, step)
+                step *= d
+            ary = context.make_array(arrty)(context, builder)
+            context.populate_array(
+                ary,
+                data=data,
+                shape=[ir.Constant(intp, d) for d in dims],
+                strides=[ir.Constant(intp, s) for s in strides],
+                itemsize=ir.Constant(intp, 8),
+                meminfo=None,
+            )
+            return ary._getvalue()
+
+        return arrty(*shape), codegen
+
+    @_intrinsic
+    def local1(typingctx, a):  # type: ignore[no-untyped-def]
+        """An uninitialised (a,) float64 stack array (``a`` a literal int)."""
+        return _local_typer((a,))
+
+    @_intrinsic
+    def local2(typingctx, a, b):  # type: ignore[no-untyped-def]
+        """An uninitialised (a, b) float64 stack array (literal ints)."""
+        return _local_typer((a, b))
+
+    @_intrinsic
+    def local3(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+        """An uninitialised (a, b, c) float64 stack array (literal ints)."""
+        return _local_typer((a, b, c))
+
+else:  # pragma: no cover - numba is a declared dependency
+    local1 = local2 = local3 = _local_array
 
 
 @njit(cache=True, fastmath=False)
 def min_norm_correction(J, b, u):  # type: ignore[no-untyped-def]
     """u + J^T (J J^T)^-1 (b - J u): the joint vector nearest to u with J x = b (J (6, n),
     n >= 6, full row rank; eq. 18 with a null-space term, and the impedance law's qdd)."""
+    out = np.empty(J.shape[1])
+    min_norm_correction_into(J, b, u, out)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def min_norm_correction_into(J, b, u, out):  # type: ignore[no-untyped-def]
+    """:func:`min_norm_correction` into ``out`` (n,)."""
     n = J.shape[1]
-    rhs = np.empty(6)
-    JJt = np.empty((6, 6))
+    rhs = local1(6)
+    JJt = local2(6, 6)
     for r in range(6):
         acc = b[r]
         for i in range(n):
@@ -32,21 +141,29 @@ def min_norm_correction(J, b, u):  # type: ignore[no-untyped-def]
                 acc += J[r, i] * J[c, i]
             JJt[r, c] = acc
             JJt[c, r] = acc
-    y = solve_spd6(JJt, rhs)
-    out = np.empty(n)
+    y = local1(6)
+    solve_spd6_into(JJt, rhs, y)
     for i in range(n):
         acc = u[i]
         for r in range(6):
             acc += J[r, i] * y[r]
         out[i] = acc
-    return out
 
 
 @njit(cache=True, fastmath=False)
 def solve_spd6(A, b):  # type: ignore[no-untyped-def]
     """x = A^-1 b for a symmetric positive-definite (m, m) A by Cholesky (eq. 18's J J^T)."""
+    x = np.zeros(A.shape[0])
+    solve_spd6_into(A, b, x)
+    return x
+
+
+@njit(cache=True, fastmath=False)
+def solve_spd6_into(A, b, x):  # type: ignore[no-untyped-def]
+    """:func:`solve_spd6` into ``x`` (m,) (on the stack for m = 6; raises LinAlgError)."""
     m = A.shape[0]
-    Lc = np.zeros((m, m))
+    # every element of Lc and y that is read has been written before
+    Lc = local2(6, 6) if m == 6 else np.zeros((m, m))
     for j in range(m):
         s = A[j, j]
         for k in range(j):
@@ -59,19 +176,17 @@ def solve_spd6(A, b):  # type: ignore[no-untyped-def]
             for k in range(j):
                 s -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = s / Lc[j, j]
-    y = np.zeros(m)
+    y = local1(6) if m == 6 else np.zeros(m)
     for i in range(m):
         s = b[i]
         for k in range(i):
             s -= Lc[i, k] * y[k]
         y[i] = s / Lc[i, i]
-    x = np.zeros(m)
     for i in range(m - 1, -1, -1):
         s = y[i]
         for k in range(i + 1, m):
             s -= Lc[k, i] * x[k]
         x[i] = s / Lc[i, i]
-    return x
 
 
 @njit(cache=True, fastmath=False)
@@ -80,16 +195,23 @@ def log3(R):  # type: ignore[no-untyped-def]
 
     Same result as ``pinocchio.log3``: a Taylor series near 0, the symmetric part near pi.
     """
+    out = np.empty(3)
+    log3_into(R, out)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def log3_into(R, out):  # type: ignore[no-untyped-def]
+    """:func:`log3` into ``out`` (3,)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     c = min(max(0.5 * (tr - 1.0), -1.0), 1.0)
     w0, w1, w2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
     # atan2(sin, cos) is well conditioned at both ends, where arccos(c) is not near pi
     theta = np.arctan2(0.5 * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2), c)
-    out = np.empty(3)
     if theta < 1e-4:
         f = 0.5 * (1.0 + theta * theta / 6.0)  # theta / (2 sin theta)
         out[0], out[1], out[2] = f * w0, f * w1, f * w2
-        return out
+        return
     if np.pi - theta < 1e-3:
         # R + R^T = 2 (1 - c) a a^T + 2 c I: the largest axis component from the diagonal,
         # the others from the off-diagonal terms, the overall sign from R - R^T = 2 sin [a]x
@@ -108,17 +230,146 @@ def log3(R):  # type: ignore[no-untyped-def]
         nrm = np.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2)
         for j in range(3):
             out[j] *= theta / nrm
-        return out
+        return
     f = theta / (2.0 * np.sin(theta))
     out[0], out[1], out[2] = f * w0, f * w1, f * w2
-    return out
 
 
 @njit(cache=True, fastmath=False)
 def orientation_error(R_d, R):  # type: ignore[no-untyped-def]
     """log(R_d R^T) (3,) [rad]: the rotation taking R to R_d, world frame."""
-    Rerr = np.empty((3, 3))
+    out = np.empty(3)
+    orientation_error_into(R_d, R, out)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def orientation_error_into(R_d, R, out):  # type: ignore[no-untyped-def]
+    """:func:`orientation_error` into ``out`` (3,)."""
+    Rerr = local2(3, 3)
     for a in range(3):
         for b in range(3):
             Rerr[a, b] = R_d[a, 0] * R[b, 0] + R_d[a, 1] * R[b, 1] + R_d[a, 2] * R[b, 2]
-    return log3(Rerr)
+    log3_into(Rerr, out)
+
+
+@njit(cache=True, fastmath=False)
+def nal_taylor_step(C, s, k, theta_max):  # type: ignore[no-untyped-def]
+    """C+ = C expm(B), B = k_i C^T S(s_i) C, by a degree-4 Taylor series (nal.py, Lemma 1).
+
+    C (n, 4, 4), s (n, 10), k (n,) = dt / (2 gamma). Returns (C+, ok); ok is False when some
+    ||B||_F exceeds ``theta_max`` or C+ is not finite (the caller then takes the exact
+    eigendecomposition path, which reports an overflow).
+    """
+    out = np.empty_like(C)
+    ok = nal_taylor_into(C, s, k, theta_max, out)
+    return out, ok
+
+
+@njit(cache=True, fastmath=False)
+def nal_taylor_into(C, s, k, theta_max, out):  # type: ignore[no-untyped-def]
+    """:func:`nal_taylor_step` writing C+ into ``out`` (n, 4, 4), not C itself; returns ok
+    (``out`` is meaningless when it is False)."""
+    n = C.shape[0]
+    S = local2(4, 4)
+    B = local2(4, 4)
+    M = local2(4, 4)
+    T = local2(4, 4)
+    for i in range(n):
+        Ci = C[i]
+        sm, sh0, sh1, sh2 = s[i, 0], s[i, 1], s[i, 2], s[i, 3]
+        gxx, gyy, gzz = s[i, 4], s[i, 5], s[i, 6]
+        gxy, gyz, gxz = 0.5 * s[i, 7], 0.5 * s[i, 8], 0.5 * s[i, 9]
+        tr = gxx + gyy + gzz
+        S[0, 0], S[1, 1], S[2, 2] = tr - gxx, tr - gyy, tr - gzz
+        S[0, 1] = S[1, 0] = -gxy
+        S[1, 2] = S[2, 1] = -gyz
+        S[0, 2] = S[2, 0] = -gxz
+        S[0, 3] = S[3, 0] = 0.5 * sh0
+        S[1, 3] = S[3, 1] = 0.5 * sh1
+        S[2, 3] = S[3, 2] = 0.5 * sh2
+        S[3, 3] = sm
+        # B = k C^T S C
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += S[a, c] * Ci[c, b]
+                T[a, b] = acc
+        theta = 0.0
+        ki = k[i]
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += Ci[c, a] * T[c, b]
+                B[a, b] = ki * acc
+                theta += B[a, b] * B[a, b]
+        if not theta <= theta_max * theta_max:  # also catches NaN
+            return False
+        # M = I + B (I + B/2 (I + B/3 (I + B/4))) (Horner); "+ 0.0" off the diagonal kept
+        for a in range(4):
+            for b in range(4):
+                M[a, b] = B[a, b] * 0.25 + (1.0 if a == b else 0.0)
+        for coef in (1.0 / 3.0, 0.5, 1.0):
+            for a in range(4):
+                for b in range(4):
+                    acc = 0.0
+                    for c in range(4):
+                        acc += B[a, c] * M[c, b]
+                    acc *= coef
+                    T[a, b] = acc + (1.0 if a == b else 0.0)
+            for a in range(4):
+                for b in range(4):
+                    M[a, b] = T[a, b]
+        for a in range(4):
+            for b in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += Ci[a, c] * M[c, b]
+                if not np.isfinite(acc):
+                    return False  # the caller's exact path reports the overflow
+                out[i, a, b] = acc
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def phi_from_factor(C):  # type: ignore[no-untyped-def]
+    """phi (n, 10) of L = C C^T (Lemma 1's inverse map, I_o = tr(Sigma) E3 - Sigma)."""
+    out = np.empty((C.shape[0], 10))
+    phi_from_factor_into(C, out)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def phi_from_factor_into(C, out):  # type: ignore[no-untyped-def]
+    """:func:`phi_from_factor` into ``out`` (n, 10)."""
+    n = C.shape[0]
+    L = local2(4, 4)
+    for i in range(n):
+        for a in range(4):
+            for b in range(a, 4):
+                acc = 0.0
+                for c in range(4):
+                    acc += C[i, a, c] * C[i, b, c]
+                L[a, b] = acc
+        tr = L[0, 0] + L[1, 1] + L[2, 2]
+        out[i, 0] = L[3, 3]
+        out[i, 1], out[i, 2], out[i, 3] = L[0, 3], L[1, 3], L[2, 3]
+        out[i, 4], out[i, 5], out[i, 6] = tr - L[0, 0], tr - L[1, 1], tr - L[2, 2]
+        out[i, 7], out[i, 8], out[i, 9] = -L[0, 1], -L[1, 2], -L[0, 2]
+
+
+@njit(cache=True, fastmath=False)
+def izz_from_factor_into(C, out):  # type: ignore[no-untyped-def]
+    """Column 6 of :func:`phi_from_factor` (the I_zz the actuators' estimate is, eq. 15) into
+    ``out`` (n,): the same operations for that column only."""
+    for i in range(C.shape[0]):
+        d0 = d1 = d2 = 0.0
+        for c in range(4):
+            d0 += C[i, 0, c] * C[i, 0, c]
+        for c in range(4):
+            d1 += C[i, 1, c] * C[i, 1, c]
+        for c in range(4):
+            d2 += C[i, 2, c] * C[i, 2, c]
+        out[i] = (d0 + d1 + d2) - d2
