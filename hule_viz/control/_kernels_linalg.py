@@ -26,6 +26,7 @@ from hule_viz._jit import AVAILABLE, njit
 
 __all__ = [
     "NMAX",
+    "axpe4",
     "izz_from_factor_into",
     "local1",
     "local2",
@@ -34,6 +35,8 @@ __all__ = [
     "log3_into",
     "min_norm_correction",
     "min_norm_correction_into",
+    "mm4",
+    "mm4t",
     "nal_taylor_into",
     "nal_taylor_step",
     "orientation_error",
@@ -111,8 +114,115 @@ if AVAILABLE:
         """An uninitialised (a, b, c) float64 stack array (literal ints)."""
         return _local_typer((a, b, c))
 
+    def _mm4_typer(a: Any, b: Any, out: Any, trans: bool) -> Any:
+        """Signature and code of out = A B (A^T B if ``trans``) for (4, 4) C arrays: each row
+        of out is (((0 + a_0 b_0) + a_1 b_1) + a_2 b_2) + a_3 b_3 over the rows b_c of B, the
+        scalar loop's operations and order, four columns at a time (no fused multiply-add)."""
+        if not _c44(a, b, out):
+            return None
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            pa, pb, po = (
+                context.make_array(t)(context, builder, value=v).data
+                for t, v in zip(signature.args, args, strict=True)
+            )
+            dbl = ir.DoubleType()
+            vty = ir.VectorType(dbl, 4)
+            vptr = vty.as_pointer()
+            i32 = ir.IntType(32)
+            undef = ir.Constant(vty, ir.Undefined)
+            mask = ir.Constant(ir.VectorType(i32, 4), [0, 0, 0, 0])
+            rows = []
+            for c in range(4):
+                ptr = builder.bitcast(builder.gep(pb, [ir.Constant(i32, 4 * c)]), vptr)
+                rows.append(builder.load(ptr, align=8))
+            for r in range(4):
+                acc = ir.Constant(vty, [0.0, 0.0, 0.0, 0.0])
+                for c in range(4):
+                    k = 4 * c + r if trans else 4 * r + c
+                    x = builder.load(builder.gep(pa, [ir.Constant(i32, k)]))
+                    xs = builder.shuffle_vector(
+                        builder.insert_element(undef, x, ir.Constant(i32, 0)), undef, mask
+                    )
+                    acc = builder.fadd(acc, builder.fmul(xs, rows[c]))
+                ptr = builder.bitcast(builder.gep(po, [ir.Constant(i32, 4 * r)]), vptr)
+                builder.store(acc, ptr, align=8)
+            return context.get_dummy_value()
+
+        return types.void(a, b, out), codegen
+
+    def _c44(*ts: Any) -> bool:
+        return all(
+            isinstance(t, types.Array)
+            and t.dtype == types.float64
+            and t.ndim == 2
+            and t.layout == "C"
+            for t in ts
+        )
+
+    @_intrinsic
+    def axpe4(typingctx, a, coef, out):  # type: ignore[no-untyped-def]
+        """out = A coef + E4 for (4, 4) float64 C arrays, element by element (A[r, c] * coef,
+        then + 1.0 on the diagonal and + 0.0 off it, as the scalar loop)."""
+        if not (_c44(a, out) and isinstance(coef, types.Float)):
+            return None
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            pa = context.make_array(signature.args[0])(context, builder, value=args[0]).data
+            po = context.make_array(signature.args[2])(context, builder, value=args[2]).data
+            dbl = ir.DoubleType()
+            vty = ir.VectorType(dbl, 4)
+            i32 = ir.IntType(32)
+            undef = ir.Constant(vty, ir.Undefined)
+            x = context.cast(builder, args[1], signature.args[1], types.float64)
+            xs = builder.shuffle_vector(
+                builder.insert_element(undef, x, ir.Constant(i32, 0)),
+                undef,
+                ir.Constant(ir.VectorType(i32, 4), [0, 0, 0, 0]),
+            )
+            for r in range(4):
+                eye = ir.Constant(vty, [1.0 if c == r else 0.0 for c in range(4)])
+                pin = builder.bitcast(builder.gep(pa, [ir.Constant(i32, 4 * r)]), vty.as_pointer())
+                row = builder.fadd(builder.fmul(builder.load(pin, align=8), xs), eye)
+                pout = builder.bitcast(builder.gep(po, [ir.Constant(i32, 4 * r)]), vty.as_pointer())
+                builder.store(row, pout, align=8)
+            return context.get_dummy_value()
+
+        return types.void(a, coef, out), codegen
+
+    @_intrinsic
+    def mm4(typingctx, a, b, out):  # type: ignore[no-untyped-def]
+        """out = A B for (4, 4) float64 C arrays, summed as the loop over c from 0.0 (out must
+        not be A or B)."""
+        return _mm4_typer(a, b, out, False)
+
+    @_intrinsic
+    def mm4t(typingctx, a, b, out):  # type: ignore[no-untyped-def]
+        """out = A^T B for (4, 4) float64 C arrays, summed as the loop over c from 0.0 (out
+        must not be A or B)."""
+        return _mm4_typer(a, b, out, True)
+
 else:  # pragma: no cover - numba is a declared dependency
     local1 = local2 = local3 = _local_array
+
+    def mm4(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+        """Python fallback of the intrinsic: the scalar loop."""
+        for r in range(4):
+            for col in range(4):
+                acc = 0.0
+                for c in range(4):
+                    acc += a[r, c] * b[c, col]
+                out[r, col] = acc
+
+    def mm4t(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+        """Python fallback of the intrinsic: the scalar loop."""
+        mm4(a.T, b, out)
+
+    def axpe4(a: np.ndarray, coef: float, out: np.ndarray) -> None:
+        """Python fallback of the intrinsic: the scalar loop."""
+        for r in range(4):
+            for c in range(4):
+                out[r, c] = a[r, c] * coef + (1.0 if r == c else 0.0)
 
 
 @njit(cache=True, fastmath=False)
@@ -271,12 +381,15 @@ def nal_taylor_into(C, s, k, theta_max, out):  # type: ignore[no-untyped-def]
     """:func:`nal_taylor_step` writing C+ into ``out`` (n, 4, 4), not C itself; returns ok
     (``out`` is meaningless when it is False)."""
     n = C.shape[0]
+    Ci = local2(4, 4)
     S = local2(4, 4)
     B = local2(4, 4)
     M = local2(4, 4)
     T = local2(4, 4)
     for i in range(n):
-        Ci = C[i]
+        for a in range(4):
+            for b in range(4):
+                Ci[a, b] = C[i, a, b]
         sm, sh0, sh1, sh2 = s[i, 0], s[i, 1], s[i, 2], s[i, 3]
         gxx, gyy, gzz = s[i, 4], s[i, 5], s[i, 6]
         gxy, gyz, gxz = 0.5 * s[i, 7], 0.5 * s[i, 8], 0.5 * s[i, 9]
@@ -289,44 +402,26 @@ def nal_taylor_into(C, s, k, theta_max, out):  # type: ignore[no-untyped-def]
         S[1, 3] = S[3, 1] = 0.5 * sh1
         S[2, 3] = S[3, 2] = 0.5 * sh2
         S[3, 3] = sm
-        # B = k C^T S C
-        for a in range(4):
-            for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += S[a, c] * Ci[c, b]
-                T[a, b] = acc
+        # B = k C^T S C (each product summed over c from 0.0, as a loop would)
+        mm4(S, Ci, T)
+        mm4t(Ci, T, B)
         theta = 0.0
         ki = k[i]
         for a in range(4):
             for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += Ci[c, a] * T[c, b]
-                B[a, b] = ki * acc
+                B[a, b] = ki * B[a, b]
                 theta += B[a, b] * B[a, b]
         if not theta <= theta_max * theta_max:  # also catches NaN
             return False
         # M = I + B (I + B/2 (I + B/3 (I + B/4))) (Horner); "+ 0.0" off the diagonal kept
-        for a in range(4):
-            for b in range(4):
-                M[a, b] = B[a, b] * 0.25 + (1.0 if a == b else 0.0)
+        axpe4(B, 0.25, M)
         for coef in (1.0 / 3.0, 0.5, 1.0):
-            for a in range(4):
-                for b in range(4):
-                    acc = 0.0
-                    for c in range(4):
-                        acc += B[a, c] * M[c, b]
-                    acc *= coef
-                    T[a, b] = acc + (1.0 if a == b else 0.0)
-            for a in range(4):
-                for b in range(4):
-                    M[a, b] = T[a, b]
+            mm4(B, M, T)
+            axpe4(T, coef, M)
+        mm4(Ci, M, T)
         for a in range(4):
             for b in range(4):
-                acc = 0.0
-                for c in range(4):
-                    acc += Ci[a, c] * M[c, b]
+                acc = T[a, b]
                 if not np.isfinite(acc):
                     return False  # the caller's exact path reports the overflow
                 out[i, a, b] = acc
