@@ -56,6 +56,8 @@ from hule_viz.batch.state import (
     unpack,
 )
 from hule_viz.batch.support import unsupported_reason
+from hule_viz.control._kernels import nal_taylor_step
+from hule_viz.control.nal import _TAYLOR_THETA as TAYLOR_THETA
 from hule_viz.control.regressor import G0
 from hule_viz.sim._kernels import stribeck_levels
 from hule_viz.sim.plant import Divergence
@@ -217,6 +219,7 @@ class _Lockstep(FusedLoop):
         self.reasons: dict[int, str] = {}
         self.kernel: Any = pk.period
         self.guard = np.array([bool(s.plant._limit_guard) for s in sessions])
+        self.any_guard = bool(self.guard.any())
         self.stiction = np.array([bool(s.plant._stiction) for s in sessions])
         self.any_stiction = bool(self.stiction.any())
         self.accel = np.array([bool(s.plant._accel) for s in sessions])
@@ -265,21 +268,29 @@ class _Lockstep(FusedLoop):
 
     def _events(self, active: np.ndarray) -> np.ndarray:
         """Handle the trials whose status is not READY; returns the trials still active."""
-        redo = active[(self.code[active] == pk.NOISE) | (self.code[active] == pk.ACC_NOISE)]
-        while redo.size:  # a noise block used up: the next, drawn as the serial path does
-            for i in redo:
-                self._draw(int(i), int(self.code[i]))
-            self._call(redo, False)
-            redo = redo[(self.code[redo] == pk.NOISE) | (self.code[redo] == pk.ACC_NOISE)]
-        code = self.code[active]
-        for i in active[code == pk.NAL_RB]:
-            self._finish_nal(int(i), rb=True)
-        for i in active[code == pk.NAL_ACT]:
-            self._finish_nal(int(i), rb=False)
-        code = self.code[active]
-        for i in active[code != pk.READY]:
-            self._end(int(i), int(self.code[i]))
-        return active[code == pk.READY]
+        codes = self.code[active].tolist()
+        if pk.NOISE in codes or pk.ACC_NOISE in codes:
+            redo = active[(self.code[active] == pk.NOISE) | (self.code[active] == pk.ACC_NOISE)]
+            while redo.size:  # a noise block used up: the next, drawn as the serial path does
+                for i in redo:
+                    self._draw(int(i), int(self.code[i]))
+                self._call(redo, False)
+                redo = redo[(self.code[redo] == pk.NOISE) | (self.code[redo] == pk.ACC_NOISE)]
+            codes = self.code[active].tolist()
+        ids = active.tolist()
+        for i, c in zip(ids, codes, strict=True):
+            if c == pk.NAL_RB:
+                self._finish_nal(i, rb=True)
+        for i, c in zip(ids, codes, strict=True):
+            if c == pk.NAL_ACT:
+                self._finish_nal(i, rb=False)
+        codes = self.code[active].tolist()
+        if all(c == pk.READY for c in codes):
+            return active
+        for i, c in zip(ids, codes, strict=True):
+            if c != pk.READY:
+                self._end(i, c)
+        return active[self.code[active] == pk.READY]
 
     def _call(self, ids: np.ndarray, stepped: bool) -> None:
         if self.fused:  # a noise block drawn: the same period's kernel pass again
@@ -317,6 +328,8 @@ class _Lockstep(FusedLoop):
 
     def _guard_limits(self, active: np.ndarray) -> None:
         """Switch the joint-limit constraints of the trials whose guard asks for it."""
+        if not self.any_guard:
+            return
         o = self.o
         flip = active[(o.ist[active, pk.I_WANTLIM] != self.limits_on[active]) & self.guard[active]]
         for i in flip:
@@ -385,9 +398,10 @@ class _Lockstep(FusedLoop):
                 set_factor(ctl.rb, o.C_rb[i])
                 ctl.rb.step(self.s_B[i].copy(), ctl.T)
                 o.C_rb[i] = ctl.rb.factor
-            set_factor(ctl.act, o.C_act[i])
-            ctl.act.step(self.s_a[i].copy(), ctl.T)
-            o.C_act[i] = ctl.act.factor
+            if not (rb and self._act_taylor(i, ctl.T)):
+                set_factor(ctl.act, o.C_act[i])
+                ctl.act.step(self.s_a[i].copy(), ctl.T)
+                o.C_act[i] = ctl.act.factor
         except (Divergence, np.linalg.LinAlgError, FloatingPointError) as exc:
             self.code[i] = -1
             self.reasons[i] = str(exc)
@@ -400,6 +414,19 @@ class _Lockstep(FusedLoop):
             i, self.tau[i], self.qpos, self.ctrl, o.act, o.tau_max, o.tau_app, o.lim_qadr,
             o.lim_lo, o.lim_hi, o.pp, o.ist, self.pend,
         )  # fmt: skip
+
+    def _act_taylor(self, i: int, T: float) -> bool:
+        """The actuators' step of trial i (the links' one just done) by the Taylor kernel
+        ``NaturalAdaptation.step`` tries first, on the packed factor; False if it does not
+        apply (the caller then runs ``step`` itself: the exact branch, the same numbers)."""
+        o = self.o
+        if o.cp[i, pk.C_FROZEN_ACT] != 0.0:
+            return True  # frozen: step() leaves the factor as it is
+        C_new, ok = nal_taylor_step(o.C_act[i], self.s_a[i], 0.5 * T * o.inv_g_act[i],
+                                    TAYLOR_THETA)  # fmt: skip
+        if ok:
+            o.C_act[i] = C_new
+        return bool(ok)
 
     def _reason(self, i: int, code: int) -> str:
         t = float(self.time[i])

@@ -58,6 +58,9 @@ NOREF = 3
 """periods() stopped before the kernel pass: no reference row for this period's time."""
 BUDGET = 0
 """periods() ran the periods it was allowed (each with its physics)."""
+PENDING = 4
+"""periods() flag: first run :func:`physics` for ``ids`` (the physics of the kernel pass the
+last call stopped after, once Python has handled that period)."""
 
 try:  # pragma: no branch - numba is a declared dependency
     from llvmlite import ir
@@ -259,7 +262,8 @@ if _NUMBA:
         The reference of group g at period p is row ``p - p0`` of the tables ``r_*`` if
         ``time`` of its first trial ``g_first[g]`` equals ``t_tab`` there; it is copied into
         ``g_*`` (what the kernel reads). flags: bit 0, stop after the first kernel pass (no
-        physics); bit 1, the first pass uses ``g_*`` as they are (set by the caller). Returns
+        physics); bit 1, the first pass uses ``g_*`` as they are (set by the caller); bit 2
+        (:data:`PENDING`), first the physics of the pass the last call left pending. Returns
         the stop reason (:data:`BUDGET`, :data:`EVENT`, :data:`LIMIT`, :data:`NOREF`);
         ``out[0]`` the periods run with their physics, ``out[1]`` 1 if the last kernel pass
         is pending its physics (the caller steps it).
@@ -292,6 +296,9 @@ if _NUMBA:
         g_qd, ist, code, val = _borrow(g_qd), _borrow(ist), _borrow(code), _borrow(val)
         s_B_out, s_a_out, tau_out = _borrow(s_B_out), _borrow(s_a_out), _borrow(tau_out)
         pend, pend_R, rows = _borrow(pend), _borrow(pend_R), _borrow(rows)
+        if flags & PENDING:
+            physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
+                    qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee)  # fmt: skip
         for step in range(budget):
             p = p0 + step
             if step == 0 and flags & 2:
@@ -368,6 +375,8 @@ class RefTable:
         self.mode = np.zeros(n, dtype=np.int64)
         self.x, self.R, self.xd = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 6))
         self.q, self.qd = np.empty((n, robot_n)), np.empty((n, robot_n))
+        self.stacked: dict[int, tuple[np.ndarray, ...]] = {}
+        """:func:`stack_tables` of this table alone, by row count (read-only)."""
         for p in range(n):
             ref = session.reference(t)
             self.t[p] = t
@@ -392,7 +401,20 @@ class RefTable:
 
 
 def stack_tables(tables: list[RefTable], n: int) -> tuple[np.ndarray, ...]:
-    """The groups' tables as (n, G, ...) arrays: (t, mode, x, R, xd, q, qd)."""
+    """The groups' tables as (n, G, ...) arrays: (t, mode, x, R, xd, q, qd).
+
+    One group (every trial of a sweep's batch branches from one snapshot): kept with its
+    table, so the trials of a worker share one stacked copy (:func:`periods` only reads it).
+    """
+    if len(tables) == 1:
+        hit = tables[0].stacked.get(n)
+        if hit is None:
+            hit = tables[0].stacked[n] = _stack(tables, n)
+        return hit
+    return _stack(tables, n)
+
+
+def _stack(tables: list[RefTable], n: int) -> tuple[np.ndarray, ...]:
     return tuple(
         np.ascontiguousarray(np.stack([getattr(tb, f)[:n] for tb in tables], axis=1))
         for f in ("t", "mode", "x", "R", "xd", "q", "qd")

@@ -49,6 +49,7 @@ class FusedLoop:
     substeps: int
     chunk: int
     gidx: np.ndarray
+    g_first: np.ndarray
     g_rep: list[Any]
     g_keys: list[tuple[Any, ...]]
     g_mode: np.ndarray
@@ -124,19 +125,19 @@ class FusedLoop:
         self.fout = np.zeros(2, dtype=np.int64)
 
     def _tables(self) -> None:
-        """The reference tables of the groups, as long as their longest trial."""
+        """The reference tables of the groups, as long as their longest trial, and the
+        arguments of :func:`.fused.periods` that stay the same objects for the whole run."""
         steps = int(self.o.ist[:, pk.I_STEPS].max(initial=0)) + 1
         tabs = [
             fz.RefTable.of(key, rep, steps)
             for key, rep in zip(self.g_keys, self.g_rep, strict=True)
         ]
         self.tab = fz.stack_tables(tabs, steps)
-
-    def _periods(self, active: np.ndarray, budget: int, stepped: bool, p: int, flags: int) -> int:
+        self.g_first = np.full(len(self.g_rep), -1, dtype=np.int64)
         o, ch, lk = self.o, self.o.chain, self
-        t, mode, x, R, xd, q, qd = self.tab
-        return int(fz.periods(
-            budget, flags, active, stepped, t, p, lk.gidx, lk.g_first, lk.fn, lk.addr, lk.dims,
+        _, mode, x, R, xd, q, qd = self.tab
+        self._rest = (
+            lk.gidx, lk.g_first, lk.fn, lk.addr, lk.dims,
             lk.substeps, lk.accel_i, lk.sticky, lk.motor_vadr, lk.f_c, lk.f_s, lk.v_s,
             lk.guard_i, lk.limits_on, mode, x, R, xd, q, qd,
             lk.qpos, lk.qvel, lk.ctrl, lk.site_xpos, lk.site_xmat, lk.warn, lk.time,
@@ -149,7 +150,12 @@ class FusedLoop:
             o.e_a, o.X_r_dot, o.cs, o.C_rb, o.C_act,
             lk.g_mode, lk.g_x, lk.g_R, lk.g_xd, lk.g_q, lk.g_qd, o.ist, lk.code, lk.val,
             lk.s_B, lk.s_a, lk.tau, lk.pend, lk.pend_R, lk.rows, lk.fout,
-        ))  # fmt: skip
+        )  # fmt: skip
+
+    def _periods(self, active: np.ndarray, budget: int, stepped: bool, p: int, flags: int) -> int:
+        # every array argument but ``active`` is fixed for the run (:meth:`_tables`): built
+        # once, not looked up again per call
+        return int(fz.periods(budget, flags, active, stepped, self.tab[0], p, *self._rest))
 
     def _fused_physics(self, ids: np.ndarray) -> None:
         fz.physics(ids, self.fn, self.addr, self.dims, self.substeps, self.accel_i, self.sticky,
@@ -158,8 +164,9 @@ class FusedLoop:
                    self.o.ee)  # fmt: skip
 
     def _first_of_groups(self, active: np.ndarray) -> None:
-        G = len(self.g_rep)
-        self.g_first = np.full(G, -1, dtype=np.int64)
+        """``g_first`` (in place: :func:`.fused.periods` holds it): each group's first trial
+        among ``active``, -1 for a group without one."""
+        self.g_first[:] = -1
         gs = self.gidx[active]
         live, at = np.unique(gs, return_index=True)
         self.g_first[live] = active[at]
@@ -170,13 +177,20 @@ class FusedLoop:
         self._tables()
         active = np.arange(self.N, dtype=np.int64)
         stepped, p = False, 0  # p: periods stepped since the start (the tables' row)
+        pending = 0  # fz.PENDING: the last kernel pass's physics is due (run by the next call)
+        grouped = -1  # the size of the active set g_first was computed for (it only shrinks)
         while active.size:
-            if int(o.ist[active, pk.I_NROWS].max(initial=0)) >= self.chunk - 1:
+            rows = int(o.ist[active, pk.I_NROWS].max(initial=0))
+            if rows >= self.chunk - 1:
                 for i in active:
                     self._flush(int(i))
-            budget = self.chunk - int(o.ist[active, pk.I_NROWS].max(initial=0))
-            self._first_of_groups(active)
-            why = self._periods(active, budget, stepped, p, 0)
+                rows = 0
+            budget = self.chunk - rows
+            if active.size != grouped:
+                self._first_of_groups(active)
+                grouped = active.size
+            why = self._periods(active, budget, stepped, p, pending)
+            pending = 0
             p += int(self.fout[0])
             stepped = stepped or bool(self.fout[0]) or bool(self.fout[1])
             if why == fz.NOREF:  # a time the table lacks: the reference from Python
@@ -190,8 +204,8 @@ class FusedLoop:
             if not (code == pk.READY).all():
                 active = self._events(active)
             self._guard_limits(active)
-            if active.size:
-                self._fused_physics(active)
+            if active.size:  # its physics opens the next call (one dispatch fewer)
+                pending = fz.PENDING
             p += 1
 
     def _kernel_redo(self, ids: np.ndarray) -> None:

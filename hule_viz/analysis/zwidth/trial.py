@@ -28,6 +28,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from hule_viz.config import EnvConfig, SessionConfig
 from hule_viz.errors import ParamError
 
@@ -38,6 +40,7 @@ __all__ = [
     "PER_TRIAL",
     "TrialResult",
     "apply_element",
+    "branch_memo",
     "decided_early",
     "precontact_session",
     "run_trial",
@@ -147,15 +150,8 @@ def precontact_session(s: ZwidthSettings, margin: float = 5e-4) -> tuple[Any, di
     if hit is not None:
         return hit
     t0 = time.perf_counter()
-    session = _new_session(s)
+    session = _to_contact(_new_session(s), margin)
     wall, plant = session.wall, session.plant
-    T = session.cfg.plant.T
-    t_end = session.t_end
-    while plant.time < t_end - 1.5 * T:
-        if wall.penetration(plant.ee_position()) > -margin:
-            break
-        if not session.step():
-            break
     info = {
         "t_snapshot": float(plant.time),
         "wall_time_s": time.perf_counter() - t0,
@@ -164,6 +160,58 @@ def precontact_session(s: ZwidthSettings, margin: float = 5e-4) -> tuple[Any, di
     _SNAPSHOTS[key] = (session, info)
     log.info("pre-contact snapshot at t = %.3f s (%.2f s)", info["t_snapshot"], info["wall_time_s"])
     return session, info
+
+
+def _to_contact(session: Any, margin: float) -> Any:
+    """The serial approach ``while t < t_end - 1.5 T: stop if the true penetration is above
+    -margin [m], else step (stop once diverged)``, in chunks of :data:`APPROACH_CHUNK` periods
+    run by the lockstep engine (to the bit as ``Session.step``, ``tests/test_batch.py``).
+
+    Before each chunk the session is copied; if a row of the chunk (the true position after
+    its period) meets the stop condition, the copy is advanced to exactly that period instead.
+    Returns the session in the state the serial loop leaves (possibly a copy of the one given).
+    """
+    from hule_viz.batch import run_sessions
+
+    T = session.cfg.plant.T
+    t_end = session.t_end
+    while True:
+        wall, plant = session.wall, session.plant
+        if plant.time >= t_end - 1.5 * T or session.diverged:
+            return session
+        if wall.penetration(plant.ee_position()) > -margin:
+            return session
+        n = min(APPROACH_CHUNK, int((t_end - 1.5 * T - plant.time) / T) - 2)
+        if n < 8 or session.trace.max_rows:  # the last few periods: the serial loop itself
+            if not session.step():
+                return session
+            continue
+        start = copy.deepcopy(session, share_robot(session))
+        rows = len(session.trace)
+        _advance(session, n, run_sessions)
+        x = session.trace.table()[rows:, _X_TRUE]
+        hit = [j for j in range(len(x)) if wall.penetration(x[j]) > -margin]
+        if hit:  # the serial loop stops after period hit[0] + 1: redo the chunk up to there
+            session = start
+            _advance(session, hit[0] + 1, run_sessions)
+            return session
+
+
+APPROACH_CHUNK = 512
+"""Periods per lockstep chunk of the approach to the wall (:func:`precontact_session`)."""
+
+_X_TRUE = slice(10, 13)
+"""The trace columns of the true end-effector position after the period (x0..x2) [m]."""
+
+
+def _advance(session: Any, n: int, run_sessions: Any) -> None:
+    """Step ``session`` ``n`` periods (fewer if it diverges) with the lockstep engine."""
+    t_end = session.t_end
+    session.t_end = session.plant.time + n * session.cfg.plant.T
+    try:
+        run_sessions([session], threads=1)
+    finally:
+        session.t_end = t_end
 
 
 def apply_element(session: Any, element: str, value: float, k_e: float) -> None:
@@ -244,9 +292,32 @@ def _run_until_not_passive(session: Any, chunk: int = 10) -> dict[str, Any]:
 def trial_session(s: ZwidthSettings, element: str, value: float, k_e: float, base: Any) -> Any:
     """The trial's session, ready to run: a copy of the pre-contact ``base`` (None: a new
     session from the start) with k_e [N/m] and the element's value set."""
-    session = copy.deepcopy(base, share_robot(base)) if base is not None else _new_session(s)
+    session = copy.deepcopy(base, branch_memo(base)) if base is not None else _new_session(s)
     apply_element(session, element, value, k_e)
     return session
+
+
+def branch_memo(base: Any) -> dict[int, Any]:
+    """deepcopy memo for a trial's copy of the snapshot ``base``: :func:`share_robot`, and
+
+    * the plant's drawing model (``device.visual``: nothing steps or reads it in a trial, a
+      sweep draws nothing) shared rather than copied;
+    * the trace's buffer copied as its rows only, into a buffer of the same capacity (a deep
+      copy writes every byte of a capacity about twice the rows a trial ends with; the trace
+      reads only its rows, and writes a row before it counts it).
+
+    The copy's numbers are those of a full deep copy."""
+    memo = share_robot(base)
+    visual = getattr(getattr(base.plant, "device", None), "visual", None)
+    if visual is not None:
+        memo[id(visual)] = visual
+    trace = base.trace
+    buf = getattr(trace, "_buf", None)
+    if isinstance(buf, np.ndarray) and buf.ndim == 2:
+        rows = np.empty_like(buf)
+        rows[trace._start : trace._n] = buf[trace._start : trace._n]
+        memo[id(buf)] = rows
+    return memo
 
 
 def trial_result(
