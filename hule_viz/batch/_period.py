@@ -6,9 +6,10 @@ checks of ``Plant._check``, eq. 27's energy with the TRUE penetration, the trace
 the next period up to the physics (encoder sampling, kinematics, the wall of eq. 28-32, the VDC
 law of eq. 14-24 with the NAL of Lemma 1, the ZOH and the joint-limit guard). It calls the same
 kernels in the same order as the serial path (:mod:`hule_viz.sim._kernels`,
-:mod:`hule_viz.control._kernels`), and writes the Python glue of the serial path (the wall and
-its energy, the reference's joint-mode law, the NAL's gain) operation for operation, so the
-results are the same to the bit.
+:mod:`hule_viz.control._kernels`; their ``*_into`` twins, with the work arrays on the stack,
+sin q and cos q computed once for both kinematics), and writes the Python glue of the serial
+path (the wall and its energy, the reference's joint-mode law, the NAL's gain) operation for
+operation, so the results are the same to the bit.
 
 What needs Python (a NAL step past the Taylor range, a divergence message) is reported by a
 status code per trial; :mod:`hule_viz.batch.engine` finishes it.
