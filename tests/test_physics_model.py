@@ -20,6 +20,7 @@ from hule_viz.config import SessionConfig
 from hule_viz.model import load_model
 from hule_viz.plant_config import PlantConfig, make_plant_config
 from hule_viz.session import Session
+from hule_viz.sim.physics_model import PHYSICS_ARENA
 
 EXCLUDED_FIELDS = {
     # what a body's geoms are: where they start in geom_* and how many (none left)
@@ -36,6 +37,8 @@ EXCLUDED_FIELDS = {
     # the counts of the deleted elements
     "ngeom",
     "nlight",
+    # the arena of each MjData: 1 MiB instead of the compiler's 14 MiB (no number depends on it)
+    "narena",
 }
 """Numeric MjModel fields allowed to differ, besides those of the deleted elements."""
 
@@ -128,6 +131,7 @@ def test_the_physics_model_has_every_number_of_the_full_one(
     new = dev.m
     assert old.ngeom > 0 and old.nlight > 0
     assert new.ngeom == 0 and new.nlight == 0
+    assert new.narena == PHYSICS_ARENA < old.narena
     a, b = _numeric_fields(old), _numeric_fields(new)
     assert a.keys() == b.keys()
     compared = [k for k in a if k not in EXCLUDED_FIELDS and not k.startswith(EXCLUDED_PREFIXES)]
@@ -182,6 +186,9 @@ def test_a_session_on_the_physics_model_follows_the_full_models_trajectory_bit_f
     assert contact > 100  # well into the wall
     assert np.array_equal(q, q_full) and np.array_equal(v, v_full)
     assert np.array_equal(s.trace.table(), full.trace.table())
+    # in a fraction of the smaller arena (constraint rows of the able plant's friction)
+    assert s.plant.m.narena < full.plant.m.narena
+    assert 0 < s.plant.d.maxuse_arena < s.plant.m.narena // 50
     # the wall is drawn from the visual model, where the session moved it
     gid = s.robot.wall_geom_id
     assert np.array_equal(s.plant.visual.geom_pos[gid], full.plant.visual.geom_pos[gid])

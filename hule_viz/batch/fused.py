@@ -15,7 +15,7 @@ MuJoCo's C functions report errors through ``mju_error``, which the Python bindi
 exceptions and a direct call cannot; :func:`model_ok` therefore admits only models in which
 ``mj_step`` has no error path in practice (no geom that can collide, no explicit contact pair,
 no plugin or flex: the constraint rows are the model's joint limits, friction loss and
-equalities, a few hundred bytes of the multi-megabyte arena). Other models use the thread
+equalities, a few kilobytes of the physics model's 1 MiB arena). Other models use the thread
 pool.
 
 The reference (joint regulator or Cartesian path, :meth:`hule_viz.session.Session.reference`)

@@ -18,6 +18,12 @@ length scale ``dof_length`` [m] (read by MuJoCo's sleep detection only, off in t
 the statistics ``stat.extent``, ``stat.center`` [m], ``stat.meansize`` [m] (visual scales).
 Both compiles are checked: a model whose geoms do more than draw (contacts, fluid forces) is
 refused, and the constants MuJoCo derives from the mass distribution must agree to the bit.
+
+The physics model's arena (MuJoCo's constraint data and stack in each ``MjData``) is
+:data:`PHYSICS_ARENA` unless the spec sets its own ``memory``: the compiler's default for these
+models is 14 MiB, of which a period uses 1.3 KiB (ideal plant) to 9.2 KiB (able: friction
+rows) (``MjData.maxuse_arena``), and every copy of a session (a Z-width trial's branch) copied
+all of it. The size changes no number of the simulation.
 """
 
 from __future__ import annotations
@@ -25,7 +31,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["split_models"]
+__all__ = ["PHYSICS_ARENA", "split_models"]
+
+PHYSICS_ARENA = 1 << 20
+"""Arena and stack of the physics model's ``MjData`` [bytes]: 1 MiB, a hundred times what the
+able plant uses in a period (9.2 KiB with its seven friction rows), room for every joint limit
+row besides."""
 
 
 def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
@@ -56,6 +67,8 @@ def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:
         spec.delete(geom)
     for light in list(spec.lights):
         spec.delete(light)
+    if spec.memory < 0:  # the compiler's default: megabytes no step uses, copied with the data
+        spec.memory = PHYSICS_ARENA
     physics = spec.compile()
     physics.dof_length[:] = visual.dof_length
     physics.stat.extent = visual.stat.extent
