@@ -41,10 +41,10 @@ from hule_viz.control._kernels_linalg import (
     phi_from_factor_into,
 )
 from hule_viz.sim._kernels import (
-    encoder_sample,
-    hold_torque,
+    encoder_sample_into,
+    hold_torque_into,
     limit_distance,
-    sensor_chain,
+    sensor_chain_into,
     state_bounds,
 )
 
@@ -239,22 +239,25 @@ def _trial(  # type: ignore[no-untyped-def]
     ist[i, I_STEPS] -= 1
     T = pp[i, P_T]
     # ---- sample (Plant.sample)
-    q, qd, f_h, head = encoder_sample(
-        qpos[i], qadr, res[i], ring[i], ist[i, I_HEAD], q_prev[i], qd_f[i], pp[i, P_ALPHA],
-        T, site_xpos[i], hand, ee, pp[i, P_KGRIP],
+    small = n <= NMAX
+    q = (local1(NMAX) if small else np.empty(n))[:n]
+    qd = (local1(NMAX) if small else np.empty(n))[:n]
+    f_h = local1(6)
+    ist[i, I_HEAD] = encoder_sample_into(
+        (local1(NMAX) if small else np.empty(n))[:n], q, qd, f_h, qpos[i], qadr, res[i],
+        ring[i], ist[i, I_HEAD], q_prev[i], qd_f[i], pp[i, P_ALPHA], T, site_xpos[i], hand,
+        ee, pp[i, P_KGRIP],
     )  # fmt: skip
-    ist[i, I_HEAD] = head
     if pp[i, P_FSON] != 0.0:
-        f_h, fs_head = sensor_chain(f_h, fs_state[i], pp[i, P_FSBETA], fs_ring[i],
-                                    ist[i, I_FSHEAD])  # fmt: skip
-        ist[i, I_FSHEAD] = fs_head
+        ist[i, I_FSHEAD] = sensor_chain_into(
+            f_h, fs_state[i], pp[i, P_FSBETA], fs_ring[i], ist[i, I_FSHEAD], f_h
+        )
         if pp[i, P_FSNOISE] > 0.0:  # Plant._force_sensor: out[:3] += fs_noise * block[k]
             k = ist[i, I_FSK]
             for r in range(3):
                 f_h[r] += pp[i, P_FSNOISE] * fs_noise[i, k, r]
             ist[i, I_FSK] = k + 1
     # ---- kinematics, wall (the work arrays on the stack: see _kernels_linalg.local1)
-    small = n <= NMAX
     sn = (local1(NMAX) if small else np.empty(n))[:n]
     cn = (local1(NMAX) if small else np.empty(n))[:n]
     for k in range(n):  # sin q, cos q: shared by both kinematics
@@ -436,10 +439,10 @@ def period_parallel(  # type: ignore[no-untyped-def]
 def hold(i, tau, qpos, ctrl, act, tau_max, tau_app, lim_qadr, lim_lo, lim_hi, pp, ist,
          pend):  # type: ignore[no-untyped-def]  # fmt: skip
     """Plant.advance up to the physics for trial i: ZOH (saturated), the limit decision."""
-    applied, finite = hold_torque(tau, tau_max[i], ctrl[i], act)
-    if not finite:
-        return TORQUE
     n = tau.shape[0]
+    applied = (local1(NMAX) if n <= NMAX else np.empty(n))[:n]
+    if not hold_torque_into(tau, tau_max[i], ctrl[i], act, applied):
+        return TORQUE
     for k in range(n):
         tau_app[i, k] = applied[k]
         pend[i, 22 + k] = applied[k]

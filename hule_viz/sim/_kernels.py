@@ -15,11 +15,14 @@ from hule_viz._jit import njit
 __all__ = [
     "drive_torque",
     "encoder_sample",
+    "encoder_sample_into",
     "handle_acceleration",
     "hold_torque",
+    "hold_torque_into",
     "limit_distance",
     "noisy_sensor_chain",
     "sensor_chain",
+    "sensor_chain_into",
     "state_bounds",
     "stribeck_levels",
 ]
@@ -40,19 +43,37 @@ def encoder_sample(  # type: ignore[no-untyped-def]
     Returns (q (n,), qd (n,), f_h (6,), new head): fresh arrays.
     """
     n = qadr.shape[0]
-    q_now = np.empty(n)
+    q = np.empty(n)
+    qd = np.empty(n)
+    f_h = np.empty(6)
+    head = encoder_sample_into(
+        np.empty(n), q, qd, f_h, qpos, qadr, res, ring, head, q_prev, qd_f, alpha, T,
+        site_xpos, hand_site, ee_site, K_grip,
+    )  # fmt: skip
+    return q, qd, f_h, head
+
+
+@njit(cache=True, fastmath=False)
+def encoder_sample_into(  # type: ignore[no-untyped-def]
+    q_now, q, qd, f_h, qpos, qadr, res, ring, head, q_prev, qd_f, alpha, T, site_xpos,
+    hand_site, ee_site, K_grip,
+):  # fmt: skip
+    """:func:`encoder_sample` into arrays handed in: q (n,), qd (n,), f_h (6,), with q_now (n,)
+    a work array (the reading taken now). Returns the new head."""
+    n = qadr.shape[0]
     for i in range(n):
         v = qpos[qadr[i]]
         r = res[i]
         q_now[i] = np.rint(v / r) * r if r > 0.0 else v
     d = ring.shape[0]
     if d > 0:
-        q = ring[head].copy()
-        ring[head] = q_now
+        for i in range(n):
+            q[i] = ring[head, i]
+            ring[head, i] = q_now[i]
         head = (head + 1) % d
     else:
-        q = q_now
-    qd = np.empty(n)
+        for i in range(n):
+            q[i] = q_now[i]
     for i in range(n):
         raw = (q[i] - q_prev[i]) / T
         q_prev[i] = q[i]
@@ -61,11 +82,12 @@ def encoder_sample(  # type: ignore[no-untyped-def]
         else:
             qd_f[i] += alpha * (raw - qd_f[i])
         qd[i] = qd_f[i]
-    f_h = np.zeros(6)
+    for k in range(6):
+        f_h[k] = 0.0
     if hand_site >= 0:
         for k in range(3):
             f_h[k] = K_grip * (site_xpos[hand_site, k] - site_xpos[ee_site, k])
-    return q, qd, f_h, head
+    return head
 
 
 @njit(cache=True, fastmath=False)
@@ -75,17 +97,23 @@ def hold_torque(tau, tau_max, ctrl, act):  # type: ignore[no-untyped-def]
     Returns the applied torques (a fresh array) and whether all were finite (if not, ctrl is
     left untouched).
     """
+    out = np.empty(tau.shape[0])
+    return out, hold_torque_into(tau, tau_max, ctrl, act, out)
+
+
+@njit(cache=True, fastmath=False)
+def hold_torque_into(tau, tau_max, ctrl, act, out):  # type: ignore[no-untyped-def]
+    """:func:`hold_torque` into ``out`` (n,) handed in; returns whether all were finite."""
     n = tau.shape[0]
-    out = np.empty(n)
     for i in range(n):
         t = tau[i]
         if not np.isfinite(t):
-            return out, False
+            return False
         m = tau_max[i]
         out[i] = m if t > m else (-m if t < -m else t)
     for i in range(n):
         ctrl[act[i]] = out[i]
-    return out, True
+    return True
 
 
 @njit(cache=True, fastmath=False)
@@ -126,6 +154,14 @@ def sensor_chain(x, y_f, beta, ring, head):  # type: ignore[no-untyped-def]
     """A sensor's electronics: first-order low-pass (gain ``beta``; 1 = none) of ``x`` into the
     state ``y_f`` (in place), then a delay line of ``ring.shape[0]`` samples (oldest at
     ``head``). Returns (the delivered reading, a fresh array; new head)."""
+    out = np.empty(x.shape[0])
+    return out, sensor_chain_into(x, y_f, beta, ring, head, out)
+
+
+@njit(cache=True, fastmath=False)
+def sensor_chain_into(x, y_f, beta, ring, head, out):  # type: ignore[no-untyped-def]
+    """:func:`sensor_chain` into ``out`` handed in (it may be ``x`` itself: ``x`` is read
+    first); returns the new head."""
     n = x.shape[0]
     for i in range(n):
         if beta == 1.0:
@@ -134,12 +170,14 @@ def sensor_chain(x, y_f, beta, ring, head):  # type: ignore[no-untyped-def]
             y_f[i] += beta * (x[i] - y_f[i])
     d = ring.shape[0]
     if d > 0:
-        out = ring[head].copy()
-        ring[head] = y_f
+        for i in range(n):
+            out[i] = ring[head, i]
+            ring[head, i] = y_f[i]
         head = (head + 1) % d
     else:
-        out = y_f.copy()
-    return out, head
+        for i in range(n):
+            out[i] = y_f[i]
+    return head
 
 
 @njit(cache=True, fastmath=False)
