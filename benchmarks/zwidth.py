@@ -23,6 +23,8 @@ trial of each, the wall ratios, and whether the results are identical (they must
             cache, ``--workers``): when the first point arrives, when the map is complete (its
             last point: the page's curve is whole) and when the sweep ends (the interval checks
             run after the searches), with the trials and the floor (trials x CPU / workers).
+            --warm: twice on the same worker processes, as the page keeps them (the second
+            computation starts on warm workers).
 --simulate  the sweep's real scheduler on a verdict oracle (each value's verdict threshold
             from the shipped results; it reproduces their trial counts per value exactly) in
             simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
@@ -209,8 +211,11 @@ def contact(do_write: bool) -> None:
             print("wrote:", plot_contact_compare(runs, path).relative_to(ROOT))
 
 
-def page_map(element: str, plant: str, workers: int) -> dict[str, Any]:
-    """One element of the page's map, as its button runs it, timed point by point."""
+def page_map(
+    element: str, plant: str, workers: int, executor: LocalExecutor | None = None
+) -> dict[str, Any]:
+    """One element of the page's map, as its button runs it, timed point by point (on
+    ``executor``'s workers if given: the page keeps them between computations)."""
     from hule_viz.config import SessionConfig
     from hule_viz.plant_config import make_plant_config
 
@@ -220,9 +225,10 @@ def page_map(element: str, plant: str, workers: int) -> dict[str, Any]:
     load0 = os.getloadavg()[0]
     cpu: list[float] = []
     points: list[float] = []
+    start = "cold start" if executor is None else "warm workers"
     t0 = time.perf_counter()
     out = zwidth.run_zwidth_session(
-        cfg, element, values, workers=workers, use_cache=False,
+        cfg, element, values, workers=workers, use_cache=False, executor=executor,
         on_point=lambda *_: points.append(time.perf_counter() - t0),
         on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
     )  # fmt: skip
@@ -232,13 +238,15 @@ def page_map(element: str, plant: str, workers: int) -> dict[str, Any]:
     searched = sum(p["trials"] for p in out["points"])
     res = {
         "element": element, "plant": plant, "workers": workers, "values": len(values),
+        "start": start,
         "first_point_s": points[0], "map_complete_s": points[-1], "wall_s": wall,
         "trials": n, "search_trials": searched, "cpu_per_trial_s": per,
         "floor_s": n * per / workers, "map_floor_s": searched * per / workers,
         "load_average_1min": {"before": load0, "after": os.getloadavg()[0]},
     }  # fmt: skip
     print(
-        f"{element} map on the {plant} plant, {len(values)} values, {workers} workers, no cache:"
+        f"{element} map on the {plant} plant, {len(values)} values, {workers} workers, no cache,"
+        f" {start}:"
         f" first point {points[0]:.1f} s, map complete {points[-1]:.1f} s, sweep done"
         f" {wall:.1f} s (interval checks included); {n} trials ({searched} by the searches),"
         f" CPU {per:.3f} s per trial; floors {res['map_floor_s']:.1f} s (the searches' trials)"
@@ -385,6 +393,8 @@ def main() -> None:
     ap.add_argument("--plant", default="ideal", help="plant profile of the grid (ideal, able)")
     ap.add_argument("--map", choices=sorted(PAPER_VALUES), default=None,
                     help="one element of the page's map, timed point by point")  # fmt: skip
+    ap.add_argument("--warm", action="store_true",
+                    help="with --map: twice on the same workers, as the page computes")  # fmt: skip
     ap.add_argument("--simulate", action="store_true",
                     help="the scheduler on a verdict oracle, simulated time")  # fmt: skip
     args = ap.parse_args()
@@ -396,7 +406,15 @@ def main() -> None:
         simulate(args.workers)
         return
     if args.map:
-        page_map(args.map, args.plant, args.workers)
+        if not args.warm:
+            page_map(args.map, args.plant, args.workers)
+            return
+        ex = LocalExecutor(args.workers, batch=True)
+        try:  # the page's first computation, then a second on the same (now warm) workers
+            page_map(args.map, args.plant, args.workers, ex)
+            page_map(args.map, args.plant, args.workers, ex)
+        finally:
+            ex.close()
         return
     if args.grid:
         settings = ZwidthSettings()

@@ -8,7 +8,10 @@ its trials run in worker processes at a lowered priority, while the live loop ke
 process, so the sweep does not make the loop late. The progress bar shows the sweep's own
 fraction done (after every trial), the curve fills in as each value's search ends, a cancel
 button stops the sweep between trials, and the result lands in the Z-width cache (a second
-press on the same settings is answered from it at once).
+press on the same settings is answered from it at once). The worker processes are kept between
+computations (started, their modules and compiled kernels loaded, the last settings' approach
+to the wall done): a computation after the first starts its trials at once instead of after
+the second or so that a cold start takes (``python benchmarks/zwidth.py --map EL --warm``).
 """
 
 from __future__ import annotations
@@ -178,6 +181,8 @@ class ZwidthPanel:
         self._element = ""
         self.sweep: _Sweep | None = None
         """The running or last computation."""
+        self._executor: zwidth.LocalExecutor | None = None
+        """The computations' worker pool, kept from the first to :meth:`close`."""
         self._shown_points = -1
         self._note = ""  # how the last computation ended, shown above the verdict
         gui = server.gui
@@ -219,8 +224,11 @@ class ZwidthPanel:
         self.b_cancel.on_click(self.cancel)
 
     def close(self) -> None:
-        """Cancel a running computation; stop the page's own job manager."""
+        """Cancel a running computation; stop the workers and the page's own job manager."""
         self.cancel()
+        if self._executor is not None:
+            self._executor.close()
+            self._executor = None
         if self._own_jobs:
             self.jobs.shutdown()
 
@@ -254,8 +262,11 @@ class ZwidthPanel:
 
             def body() -> None:
                 _lower_priority()
+                if self._executor is None:  # its workers inherit this thread's priority
+                    self._executor = zwidth.LocalExecutor(self.workers, batch=True)
+                ex = self._executor
                 kw: dict[str, Any] = {
-                    "workers": self.workers,
+                    "executor": ex,
                     "progress": progress,
                     "on_point": sweep.on_point,
                     "cancel": progress.cancelled,
@@ -268,6 +279,9 @@ class ZwidthPanel:
                                                           model=self.model, **kw)  # fmt: skip
                 except BaseException as exc:  # handed to the job below
                     out["error"] = exc
+                    if not isinstance(exc, zwidth.SweepCancelled):  # a failed pool: a new one
+                        ex.close()
+                        self._executor = None
 
             # a fresh thread: its lowered priority is not left on the job manager's worker
             th = threading.Thread(target=body, name="hule-zwidth-sweep", daemon=True)
