@@ -141,3 +141,35 @@ def test_a_parameter_added_to_the_table_gets_a_slider(monkeypatch: pytest.Monkey
     (spec,) = controls.extra_sliders()
     assert (spec.param, spec.lo, spec.hi) == ("wall_friction", 0.0, 50.0)
     assert spec.text() == "wall_friction [N s/m]" and "tangential wall damping" in spec.hint()
+
+
+def test_the_zwidth_tab_keeps_its_workers_between_computations(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HULE_VIZ_CACHE", str(tmp_path))  # nothing answered from a cache
+    session = Session(SessionConfig(controller="impedance"), live=True)
+    rt = LiveRuntime(session, realtime=False, start_paused=True)
+    rt.start()
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    values = {"damping": [0.0, 20.0], "mass": [0.0, 0.5]}
+    v = LiveViewer(rt, server, zwidth_model="paddle", zwidth_values=values, zwidth_workers=2)
+    panel = v.zwidth
+    try:
+        pids = []
+        for element in ("damping", "mass"):  # two maps: no cache answers the second
+            rt.submit("set_params", element=element).result(5)
+            assert wait_until(lambda el=element: rt.published["params"]["element"] == el)
+            panel.compute(_Event())
+            job = panel.sweep.job
+            assert wait_until(lambda job=job: job.status == "done", 120.0), job.status
+            assert [p["value"] for p in job.result["points"]] == values[element]
+            pool = panel._executor.pool
+            pids.append(sorted(pool._processes))
+        assert len(pids[0]) == 2 and pids[1] == pids[0]  # the same two worker processes
+    finally:
+        v.zwidth.close()
+        assert panel._executor is None
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+        rt.stop()
