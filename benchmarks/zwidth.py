@@ -212,10 +212,16 @@ def contact(do_write: bool) -> None:
 
 
 def page_map(
-    element: str, plant: str, workers: int, executor: LocalExecutor | None = None
+    element: str,
+    plant: str,
+    workers: int,
+    executor: LocalExecutor | None = None,
+    start: str = "cold start",
+    lookahead: int | None = None,
 ) -> dict[str, Any]:
     """One element of the page's map, as its button runs it, timed point by point (on
-    ``executor``'s workers if given: the page keeps them between computations)."""
+    ``executor``'s workers if given: the page keeps them between computations; ``start`` says
+    whether they are fresh); ``lookahead``: the sweep's (None: the executor's default)."""
     from hule_viz.config import SessionConfig
     from hule_viz.plant_config import make_plant_config
 
@@ -225,10 +231,10 @@ def page_map(
     load0 = os.getloadavg()[0]
     cpu: list[float] = []
     points: list[float] = []
-    start = "cold start" if executor is None else "warm workers"
     t0 = time.perf_counter()
     out = zwidth.run_zwidth_session(
         cfg, element, values, workers=workers, use_cache=False, executor=executor,
+        lookahead=lookahead,
         on_point=lambda *_: points.append(time.perf_counter() - t0),
         on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
     )  # fmt: skip
@@ -238,7 +244,7 @@ def page_map(
     searched = sum(p["trials"] for p in out["points"])
     res = {
         "element": element, "plant": plant, "workers": workers, "values": len(values),
-        "start": start,
+        "start": start, "lookahead": lookahead,
         "first_point_s": points[0], "map_complete_s": points[-1], "wall_s": wall,
         "trials": n, "search_trials": searched, "cpu_per_trial_s": per,
         "floor_s": n * per / workers, "map_floor_s": searched * per / workers,
@@ -246,7 +252,7 @@ def page_map(
     }  # fmt: skip
     print(
         f"{element} map on the {plant} plant, {len(values)} values, {workers} workers, no cache,"
-        f" {start}:"
+        f" {start}, look-ahead {lookahead if lookahead is not None else 'default'}:"
         f" first point {points[0]:.1f} s, map complete {points[-1]:.1f} s, sweep done"
         f" {wall:.1f} s (interval checks included); {n} trials ({searched} by the searches),"
         f" CPU {per:.3f} s per trial; floors {res['map_floor_s']:.1f} s (the searches' trials)"
@@ -393,6 +399,12 @@ def main() -> None:
     ap.add_argument("--plant", default="ideal", help="plant profile of the grid (ideal, able)")
     ap.add_argument("--map", choices=sorted(PAPER_VALUES), default=None,
                     help="one element of the page's map, timed point by point")  # fmt: skip
+    ap.add_argument(
+        "--lookahead",
+        type=int,
+        default=None,
+        help="with --map: the sweep's look-ahead depth (default: the executor's)",
+    )
     ap.add_argument("--warm", action="store_true",
                     help="with --map: twice on the same workers, as the page computes")  # fmt: skip
     ap.add_argument("--simulate", action="store_true",
@@ -406,13 +418,14 @@ def main() -> None:
         simulate(args.workers)
         return
     if args.map:
+        la = args.lookahead
         if not args.warm:
-            page_map(args.map, args.plant, args.workers)
+            page_map(args.map, args.plant, args.workers, lookahead=la)
             return
         ex = LocalExecutor(args.workers, batch=True)
         try:  # the page's first computation, then a second on the same (now warm) workers
-            page_map(args.map, args.plant, args.workers, ex)
-            page_map(args.map, args.plant, args.workers, ex)
+            page_map(args.map, args.plant, args.workers, ex, "cold start", la)
+            page_map(args.map, args.plant, args.workers, ex, "warm workers", la)
         finally:
             ex.close()
         return
