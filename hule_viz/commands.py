@@ -175,8 +175,9 @@ def _hand_target(payload: Mapping[str, Any]) -> SetHandTarget:
 
 def _options(payload: Mapping[str, Any]) -> SetOptions:
     clean = {k: None if v is None else validate_param(k, v) for k, v in payload.items()}
-    if clean.get("controller") is not None:
-        _check_controller(clean["controller"])
+    controller = clean.get("controller")
+    if controller is not None:
+        _check_controller(str(controller))
     return SetOptions(**clean)
 
 

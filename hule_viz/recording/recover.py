@@ -223,4 +223,4 @@ def recover(path: str | Path, out: str | Path | None = None) -> RecoverResult:
             tmp.unlink()
         raise RecordingError(f"cannot write {dest}: {exc}") from exc
     return RecoverResult(dest, p, n, len(rows), len(events), n * period, s.uncommitted_rows,
-                         recovered["read_stopped"])  # fmt: skip
+                         str(recovered["read_stopped"]))  # fmt: skip

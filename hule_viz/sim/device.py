@@ -253,7 +253,7 @@ def _add_rotor(spec: mujoco.MjSpec, src: mujoco.MjModel, jname: str, joint: mujo
 
 def _poly(current: object, linear: float) -> object:
     """A stiffness/damping spec value: MuJoCo 4 keeps (linear, polynomial terms) arrays."""
-    if np.ndim(current) == 0:
+    if np.ndim(current) == 0:  # type: ignore[arg-type]
         return float(linear)
     out = np.zeros(len(current))  # type: ignore[arg-type]
     out[0] = linear
