@@ -143,7 +143,7 @@ def test_a_parameter_added_to_the_table_gets_a_slider(monkeypatch: pytest.Monkey
     assert spec.text() == "wall_friction [N s/m]" and "tangential wall damping" in spec.hint()
 
 
-def test_the_zwidth_tab_keeps_its_workers_between_computations(
+def test_the_zwidth_tab_keeps_its_workers_between_computations_then_stops_them(
     tmp_path: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("HULE_VIZ_CACHE", str(tmp_path))  # nothing answered from a cache
@@ -167,6 +167,15 @@ def test_the_zwidth_tab_keeps_its_workers_between_computations(
             pool = panel._executor.pool
             pids.append(sorted(pool._processes))
         assert len(pids[0]) == 2 and pids[1] == pids[0]  # the same two worker processes
+        # unused for idle_s, the workers stop (the next computation starts new ones)
+        procs = list(pool._processes.values())
+        assert len(procs) == 2 and all(pr.is_alive() for pr in procs)
+        panel.idle_s = 0.3
+        panel.compute(_Event())  # the mass map again: from the cache, the pool idle after it
+        job = panel.sweep.job
+        assert wait_until(lambda: job.status == "done", 60.0), job.status
+        assert wait_until(lambda: panel._executor is None, 10.0)
+        assert wait_until(lambda: not any(pr.is_alive() for pr in procs), 10.0)
     finally:
         v.zwidth.close()
         assert panel._executor is None

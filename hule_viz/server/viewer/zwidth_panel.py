@@ -12,6 +12,7 @@ press on the same settings is answered from it at once). The worker processes ar
 computations (started, their modules and compiled kernels loaded, the last settings' approach
 to the wall done): a computation after the first starts its trials at once instead of after
 the second or so that a cold start takes (``python benchmarks/zwidth.py --map EL --warm``).
+They are stopped after :data:`IDLE_S` without a computation, and when the page closes.
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ the Z-width cache (None: the bundled ``assets/zwidth`` and the user's ``zwidth``
 
 SWEEP_NICE = 10
 """Nice level of the sweep's thread and of the worker processes it starts."""
+
+IDLE_S = 600.0
+"""Seconds without a computation after which the tab stops its worker processes."""
 
 Curve = list[tuple[float, float]]
 
@@ -182,7 +186,13 @@ class ZwidthPanel:
         self.sweep: _Sweep | None = None
         """The running or last computation."""
         self._executor: zwidth.LocalExecutor | None = None
-        """The computations' worker pool, kept from the first to :meth:`close`."""
+        """The computations' worker pool, kept from the first computation until :meth:`close`
+        or :attr:`idle_s` without one."""
+        self.idle_s = IDLE_S
+        """Seconds without a computation after which the worker pool is stopped [s]."""
+        self._pool_lock = threading.Lock()
+        self._pool_users = 0
+        self._idle_timer: threading.Timer | None = None
         self._shown_points = -1
         self._note = ""  # how the last computation ended, shown above the verdict
         gui = server.gui
@@ -226,11 +236,52 @@ class ZwidthPanel:
     def close(self) -> None:
         """Cancel a running computation; stop the workers and the page's own job manager."""
         self.cancel()
+        with self._pool_lock:
+            if self._idle_timer is not None:
+                self._idle_timer.cancel()
+                self._idle_timer = None
+            self._drop_pool()
+        if self._own_jobs:
+            self.jobs.shutdown()
+
+    # ------------------------------------------------------------------ worker pool
+    def _take_pool(self) -> zwidth.LocalExecutor:
+        """The worker pool for a computation (made on first use, in the calling thread: its
+        workers inherit that thread's priority)."""
+        with self._pool_lock:
+            if self._idle_timer is not None:
+                self._idle_timer.cancel()
+                self._idle_timer = None
+            if self._executor is None:
+                self._executor = zwidth.LocalExecutor(self.workers, batch=True)
+            self._pool_users += 1
+            return self._executor
+
+    def _give_back_pool(self, failed: bool) -> None:
+        """A computation is done with the pool: a failed pool is stopped (the next
+        computation makes a new one), else it is stopped after :attr:`idle_s` unused."""
+        with self._pool_lock:
+            self._pool_users -= 1
+            if failed:
+                self._drop_pool()
+            if self._pool_users == 0 and self._executor is not None:
+                timer = threading.Timer(self.idle_s, self._stop_idle_pool)
+                timer.daemon = True
+                timer.start()
+                self._idle_timer = timer
+
+    def _stop_idle_pool(self) -> None:
+        with self._pool_lock:
+            if self._pool_users == 0:
+                self._drop_pool()
+                self._idle_timer = None
+
+    def _drop_pool(self) -> None:
+        """Stop the workers (pool lock held)."""
         if self._executor is not None:
             self._executor.close()
             self._executor = None
-        if self._own_jobs:
-            self.jobs.shutdown()
+            log.info("Z-width workers stopped")
 
     # ------------------------------------------------------------------ computing
     @property
@@ -262,9 +313,7 @@ class ZwidthPanel:
 
             def body() -> None:
                 _lower_priority()
-                if self._executor is None:  # its workers inherit this thread's priority
-                    self._executor = zwidth.LocalExecutor(self.workers, batch=True)
-                ex = self._executor
+                ex = self._take_pool()
                 kw: dict[str, Any] = {
                     "executor": ex,
                     "progress": progress,
@@ -279,9 +328,11 @@ class ZwidthPanel:
                                                           model=self.model, **kw)  # fmt: skip
                 except BaseException as exc:  # handed to the job below
                     out["error"] = exc
-                    if not isinstance(exc, zwidth.SweepCancelled):  # a failed pool: a new one
-                        ex.close()
-                        self._executor = None
+                finally:
+                    error = out.get("error")
+                    self._give_back_pool(
+                        error is not None and not isinstance(error, zwidth.SweepCancelled)
+                    )
 
             # a fresh thread: its lowered priority is not left on the job manager's worker
             th = threading.Thread(target=body, name="hule-zwidth-sweep", daemon=True)
