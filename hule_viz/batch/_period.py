@@ -39,6 +39,7 @@ from hule_viz.control._kernels_linalg import (
     nal_taylor_into,
     orientation_error_into,
     phi_from_factor_into,
+    sincos_into,
 )
 from hule_viz.sim._kernels import (
     encoder_sample_into,
@@ -260,9 +261,7 @@ def _trial(  # type: ignore[no-untyped-def]
     # ---- kinematics, wall (the work arrays on the stack: see _kernels_linalg.local1)
     sn = (local1(NMAX) if small else np.empty(n))[:n]
     cn = (local1(NMAX) if small else np.empty(n))[:n]
-    for k in range(n):  # sin q, cos q: shared by both kinematics
-        sn[k] = np.sin(q[k])
-        cn[k] = np.cos(q[k])
+    sincos_into(q, sn, cn)  # shared by both kinematics
     x = local1(3)
     R = local2(3, 3)
     J = (local1(_N6) if small else np.empty(6 * n))[: 6 * n].reshape((6, n))

@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hule_viz._jit import njit
-from hule_viz.control._kernels_linalg import NMAX, local2, local3
+from hule_viz.control._kernels_linalg import NMAX, local2, local3, sincos_into
 
 __all__ = ["Chain", "chain_of", "frame_kinematics", "frame_kinematics_into"]
 
@@ -95,9 +95,7 @@ def frame_kinematics(q, place_R, place_p, axis, frame_R, frame_p):  # type: igno
     n = q.shape[0]
     sn = np.empty(n)
     cn = np.empty(n)
-    for i in range(n):
-        sn[i] = np.sin(q[i])
-        cn[i] = np.cos(q[i])
+    sincos_into(q, sn, cn)
     x = np.empty(3)
     Rf = np.empty((3, 3))
     J = np.empty((6, n))

@@ -28,6 +28,7 @@ from hule_viz.control._kernels_linalg import (
     orientation_error,
     orientation_error_into,
     phi_from_factor,
+    sincos_into,
     solve_spd6,
 )
 
@@ -223,9 +224,7 @@ def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-
     n = q.shape[0]
     sn = np.empty(n)
     cn = np.empty(n)
-    for i in range(n):
-        sn[i] = np.sin(q[i])
-        cn[i] = np.cos(q[i])
+    sincos_into(q, sn, cn)
     R = np.zeros((n, 3, 3))
     p = np.zeros((n, 3))
     Jw = np.zeros((6, n))

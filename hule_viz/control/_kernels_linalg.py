@@ -43,6 +43,7 @@ __all__ = [
     "orientation_error_into",
     "phi_from_factor",
     "phi_from_factor_into",
+    "sincos_into",
     "solve_spd6",
     "solve_spd6_into",
 ]
@@ -223,6 +224,14 @@ else:  # pragma: no cover - numba is a declared dependency
         for r in range(4):
             for c in range(4):
                 out[r, c] = a[r, c] * coef + (1.0 if r == c else 0.0)
+
+
+@njit(cache=True, fastmath=False)
+def sincos_into(q, sn, cn):  # type: ignore[no-untyped-def]
+    """sin q and cos q (n,) [rad] into sn and cn: computed once for both kinematics."""
+    for i in range(q.shape[0]):
+        sn[i] = np.sin(q[i])
+        cn[i] = np.cos(q[i])
 
 
 @njit(cache=True, fastmath=False)
