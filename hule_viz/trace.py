@@ -10,7 +10,9 @@ Observers (a recorder) :meth:`Trace.subscribe` to the rows as they are committed
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,6 +47,19 @@ class Trace:
 
     def __len__(self) -> int:
         return self._n - self._start
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Trace:
+        """A deep copy whose buffer holds the rows only (the same capacity): a row is written
+        before it is counted, so nothing reads the rest; copying it would write every byte of a
+        capacity up to twice the rows (a Z-width trial's branch is such a copy)."""
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        buf = np.empty_like(self._buf)
+        buf[self._start : self._n] = self._buf[self._start : self._n]
+        memo[id(self._buf)] = buf
+        for k, v in self.__dict__.items():
+            setattr(new, k, copy.deepcopy(v, memo))
+        return new
 
     def commit(self) -> None:
         """Append the scratch row."""

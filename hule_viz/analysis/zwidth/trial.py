@@ -28,8 +28,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from hule_viz.config import EnvConfig, SessionConfig
 from hule_viz.errors import ParamError
 
@@ -298,25 +296,14 @@ def trial_session(s: ZwidthSettings, element: str, value: float, k_e: float, bas
 
 
 def branch_memo(base: Any) -> dict[int, Any]:
-    """deepcopy memo for a trial's copy of the snapshot ``base``: :func:`share_robot`, and
-
-    * the plant's drawing model (``device.visual``: nothing steps or reads it in a trial, a
-      sweep draws nothing) shared rather than copied;
-    * the trace's buffer copied as its rows only, into a buffer of the same capacity (a deep
-      copy writes every byte of a capacity about twice the rows a trial ends with; the trace
-      reads only its rows, and writes a row before it counts it).
-
-    The copy's numbers are those of a full deep copy."""
+    """deepcopy memo for a trial's copy of the snapshot ``base``: :func:`share_robot`, and the
+    plant's drawing model (``device.visual``: nothing steps or reads it in a trial, a sweep
+    draws nothing) shared rather than copied. The copy's numbers are those of a full deep copy
+    (the trace copies its rows only by itself: ``Trace.__deepcopy__``)."""
     memo = share_robot(base)
     visual = getattr(getattr(base.plant, "device", None), "visual", None)
     if visual is not None:
         memo[id(visual)] = visual
-    trace = base.trace
-    buf = getattr(trace, "_buf", None)
-    if isinstance(buf, np.ndarray) and buf.ndim == 2:
-        rows = np.empty_like(buf)
-        rows[trace._start : trace._n] = buf[trace._start : trace._n]
-        memo[id(buf)] = rows
     return memo
 
 
