@@ -150,7 +150,7 @@ def test_taylor_and_eigh_paths_agree(
     s = rng.normal(size=(7, 10)) * 3.0  # ||B|| ~ 1e-3 at 1 ms with gamma = 10
     fast = nal.NaturalAdaptation(phi, 10.0)
     fast.step(s, DT)
-    monkeypatch.setattr(nal, "_TAYLOR_THETA", -1.0)  # force the eigendecomposition
+    monkeypatch.setattr(nal, "TAYLOR_THETA", -1.0)  # force the eigendecomposition
     exact = nal.NaturalAdaptation(phi, 10.0)
     exact.step(s, DT)
     np.testing.assert_allclose(fast.L, exact.L, rtol=0, atol=1e-15 * np.abs(exact.L).max())

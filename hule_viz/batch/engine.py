@@ -57,7 +57,7 @@ from hule_viz.batch.state import (
 )
 from hule_viz.batch.support import unsupported_reason
 from hule_viz.control._kernels import nal_taylor_step
-from hule_viz.control.nal import _TAYLOR_THETA as TAYLOR_THETA
+from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.control.regressor import G0
 from hule_viz.sim._kernels import stribeck_levels
 from hule_viz.sim.plant import Divergence

@@ -80,7 +80,7 @@ FloatArray = NDArray[np.floating[Any]]
 
 _E4: FloatArray = np.eye(4)
 #: Above this bound on ||(dt / 2 gamma) C^T S C|| the step uses the exact eigendecomposition.
-_TAYLOR_THETA = 1e-3
+TAYLOR_THETA = 1e-3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -433,7 +433,7 @@ class NaturalAdaptation:
             raise ValueError(f"dt must be >= 0 s, got {dt}")
         C = self._C
         if _kernels.AVAILABLE:
-            C_new, ok = _kernels.nal_taylor_step(C, s, 0.5 * dt * self._inv_gamma, _TAYLOR_THETA)
+            C_new, ok = _kernels.nal_taylor_step(C, s, 0.5 * dt * self._inv_gamma, TAYLOR_THETA)
             if ok:  # the kernel also checked that C+ is finite
                 self._C = C_new
                 self._invalidate()
@@ -447,7 +447,7 @@ class NaturalAdaptation:
             raise AdaptationDiverged(
                 "natural adaptation step got a non-finite or overflowing signal s"
             )
-        if theta <= _TAYLOR_THETA:
+        if theta <= TAYLOR_THETA:
             # M = expm(B) by degree-4 Taylor (Horner); remainder <= theta^5/5! e^theta < 1e-17.
             # L+ = (C M)(C M)^T is positive definite for any nonsingular M.
             M = B * 0.25
