@@ -121,7 +121,6 @@ class Session:
         self.kin = Kinematics(self.robot.pin_nominal, self.robot.ee_frame)
         # the plant's configuration selects the wall's acceleration estimator (eq. 29)
         self.wall = VirtualWall(self.cfg.env, 0.0, T, plant=self.cfg.plant)
-        self._accelerometer = self.wall.estimator == "accelerometer"
         self.controller: Controller = self._make_controller(self.cfg.controller)
         self._channels = ChannelWriter(
             controller_channels(self.controller) if self.record_channels else (), self.controller
@@ -221,7 +220,7 @@ class Session:
         plant, wall = self.plant, self.wall
         s = plant.sample()
         x, R, J = self.kin.update(s.q)
-        env = wall.update(x, plant.accelerometer() if self._accelerometer else None)
+        env = wall.update(x, s.acc)  # the handle accelerometer's reading, if the plant has one
         f_c = wall.wrench(env.f_c)
         meas = Measurement(s.t, s.q, s.qd, x, R, J, J @ s.qd, s.f_h, f_c)
         ref = self.reference(s.t)

@@ -89,9 +89,7 @@ def unsupported_reason(session: Any) -> str:
     est = getattr(wall, "estimator", "filtered")
     if est not in ("filtered", "accelerometer"):
         return f"acceleration estimator {est!r}"
-    if getattr(session, "_accelerometer", False) != (est == "accelerometer") or plant._accel != (
-        est == "accelerometer"
-    ):
+    if plant._accel != (est == "accelerometer"):
         return "the accelerometer of the plant and of the wall disagree"
     if wall.cfg.element not in ("none", "damping", "mass", "tdpa"):
         return f"element {wall.cfg.element!r}"
