@@ -299,7 +299,7 @@ class _OracleExecutor:
         import concurrent.futures as cf
 
         fut: cf.Future[Any] = cf.Future()
-        if priority == 0:  # a search's trial: one more link in each asking criterion's chain
+        if priority < 1:  # a search's trial: one more link in each asking criterion's chain
             for c in need:
                 self.chain[(el, c)] = self.chain.get((el, c), 0) + 1
         self._heap.heappush(self.queue, (priority, self._seq, (el, v, k), fut))
@@ -359,8 +359,8 @@ def simulate(workers: int) -> None:
         chains: dict[tuple[str, str], int] = {}
         runs = (
             ("old: chunks, threads", "chunks", old, 0),
-            ("now: ranked, fused", "ranked", flat, 0),
-            ("ranked, fused, LA1", "ranked", flat, 1),
+            ("ranked, fused, LA0", "ranked", flat, 0),
+            ("ranked, fused, LA1 (default)", "ranked", flat, 1),
         )
         for label, policy, cost, lookahead in runs:
             ex = _OracleExecutor(policy, cost, workers)

@@ -88,14 +88,14 @@ class TrialQueue:
 
     def __init__(self) -> None:
         self._items: list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]] = []
-        self._rank: dict[int, tuple[int, int]] = {}  # id(future) -> (priority, sequence)
+        self._rank: dict[int, tuple[float, int]] = {}  # id(future) -> (priority, sequence)
         self._seq = 0
 
     def __len__(self) -> int:
         return len(self._items)
 
-    def add(self, s: ZwidthSettings, spec: Spec, priority: int = 0) -> cf.Future[TrialResult]:
-        """Queue a trial; priority: 0 first (a search waits for it), higher later."""
+    def add(self, s: ZwidthSettings, spec: Spec, priority: float = 0) -> cf.Future[TrialResult]:
+        """Queue a trial; priority: lowest first (below 1: a search waits for it)."""
         fut: cf.Future[TrialResult] = cf.Future()
         self._items.append((s, spec, fut))
         self._rank[id(fut)] = (priority, self._seq)

@@ -23,9 +23,9 @@ from typing import Any, Protocol
 
 from .batched import TrialQueue, batch_job, on_done, run_trials
 from .settings import ZwidthSettings
-from .trial import TrialResult, run_trial
+from .trial import TrialResult, precontact_session, run_trial, settings_key
 
-__all__ = ["Executor", "LocalExecutor", "trial_job"]
+__all__ = ["Executor", "LocalExecutor", "trial_job", "warm_job"]
 
 
 class Executor(Protocol):
@@ -60,6 +60,18 @@ def trial_job(
     return run_trial(ZwidthSettings(**sd), element, value, k_e, need)
 
 
+def warm_job(sd: dict[str, Any]) -> None:
+    """A worker's start on settings ``sd`` (plain data): the imports, the compiled kernels and
+    the pre-contact snapshot (:func:`.trial.precontact_session`, kept by the process), which
+    the worker's first trial pays otherwise."""
+    sd = dict(sd)
+    if isinstance(sd.get("criteria"), list):
+        sd["criteria"] = tuple(sd["criteria"])
+    s = ZwidthSettings(**sd)
+    if s.model == "hule7" and s.snapshot:
+        precontact_session(s)
+
+
 class LocalExecutor:
     """Trials in this process (workers <= 1) or in a pool of spawned processes.
 
@@ -72,6 +84,13 @@ class LocalExecutor:
     prioritized = True
     """``submit`` takes ``priority`` (the sweep's scheduler passes it)."""
 
+    @property
+    def lookahead(self) -> int:
+        """Look-ahead depth a sweep uses by default here: 1 on a pool (a look-ahead trial only
+        takes a worker nothing else wants, and one a search then asks for while it is still
+        queued runs at the search's priority), 0 in this process (no worker to spare)."""
+        return 1 if self.pool is not None else 0
+
     def __init__(
         self, workers: int = 1, *, batch: bool = False, threads: int = 1, mode: str = "auto"
     ) -> None:
@@ -82,6 +101,7 @@ class LocalExecutor:
         self._queue = TrialQueue()
         self._jobs: list[cf.Future[Any]] = []  # jobs handed to the pool, maybe unfinished
         self.pool: cf.ProcessPoolExecutor | None = None
+        self._warmed: str | None = None  # settings key of the last :meth:`prepare`
         if self.workers > 1:
             # one BLAS thread per worker: the machine's cores are the workers
             for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -91,6 +111,25 @@ class LocalExecutor:
                 initializer=_worker_init,
             )  # fmt: skip
 
+    def prepare(self, s: ZwidthSettings) -> None:
+        """Start every free worker on resolved settings ``s`` now (:func:`warm_job`).
+
+        A pool spawns its processes on demand, and a spawned process takes about a second
+        (imports, kernels, the snapshot) before its first trial: the second worker would only
+        start once a second trial can run, and then start cold. Nothing happens if the pool
+        was last prepared for the same settings (its processes keep the snapshot).
+        """
+        if self.pool is None:
+            return
+        key = settings_key(s)
+        if key == self._warmed:
+            return
+        self._warmed = key
+        sd = dataclasses.asdict(s)
+        busy = sum(1 for j in self._jobs if not j.done())
+        for _ in range(self.workers - busy):  # the trials handed out next queue behind them
+            self.pool.submit(warm_job, sd)
+
     def submit(
         self,
         s: ZwidthSettings,
@@ -98,9 +137,9 @@ class LocalExecutor:
         value: float,
         k_e: float,
         need: frozenset[str],
-        priority: int = 0,
+        priority: float = 0,
     ) -> cf.Future[TrialResult]:
-        """A trial; ``priority`` orders the queue of the batch mode (0: most urgent)."""
+        """A trial; ``priority`` orders the queue of the batch mode (lower: more urgent)."""
         if self.batch:
             return self._queue.add(s, (element, value, k_e, need), priority)
         if self.pool is None:

@@ -30,6 +30,9 @@ __all__ = ["CancelFlag", "SweepCancelled", "physical", "run_sweeps"]
 
 log = logging.getLogger(__name__)
 
+UNSTARTED = 6
+"""Search trials expected of a criterion's search that has not started (for :func:`urgency`)."""
+
 _Key = tuple[str, float, float]
 """A physical trial: (element or "none", value, k_e)."""
 
@@ -75,12 +78,15 @@ def run_sweeps(
     the interval-check trials (:mod:`.checks`) once the search is done. lookahead: while a
     criterion waits for its verdict at k_e, also run the k_e it would ask next after either
     verdict, that many levels deep (:meth:`.search.Searcher.lookahead`; None: the executor's
-    ``lookahead``, 1 on dask, 0 locally: on 2 local cores a look-ahead trial on an idle worker
-    still delays the next real one, ``docs/zwidth.md``). It changes no result: a criterion
-    learns only from the k_e it asks for, and a trial's verdicts do not depend on when it ran.
-    With an executor that takes priorities (``prioritized``), a search's trials go first, then
-    the interval checks, then the look-ahead ones, and queued look-ahead trials that no search
-    will ask for any more are dropped.
+    ``lookahead``, 1 on a pool or a cluster, 0 in this process). It changes no result: a
+    criterion learns only from the k_e it asks for, and a trial's verdicts do not depend on
+    when it ran. A look-ahead trial that a search or a check asks for while it is still queued
+    is submitted again at the asker's priority (``docs/zwidth.md``, "Look-ahead trials").
+    With an executor that takes priorities (``prioritized``), a search's trials go first (the
+    one with the longest chain of search trials still ahead of it first: :func:`urgency`),
+    then the interval checks, then the look-ahead ones, and queued look-ahead trials that no
+    search will ask for any more are dropped. An executor with ``prepare`` is handed the
+    settings first, to start its workers on them.
     """
     s = s.resolved().validate()
     t0 = time.perf_counter()
@@ -93,13 +99,17 @@ def run_sweeps(
     known: dict[_Key, TrialResult] = {}  # physical trial -> merged result
     reported: set[int] = set()  # searchers whose point went to on_point
     runner = executor if executor is not None else LocalExecutor(workers, batch=batch)
-    if lookahead is None:  # the executor's choice: 1 on a dask cluster (idle workers), else 0
+    prepare = getattr(runner, "prepare", None)  # start the workers on these settings now
+    if prepare is not None:
+        prepare(s)
+    if lookahead is None:  # the executor's choice: 1 on a pool or a cluster, 0 in this process
         lookahead = int(getattr(runner, "lookahead", 0))
     ranked = bool(getattr(runner, "prioritized", False))  # submit takes a priority
     wanted: set[tuple[_Key, str]] = set()  # look-ahead trials the searches still want
 
-    def submit(el: str, val: float, k: float, need: frozenset[str], priority: int) -> Any:
-        """A trial for the executor: priority 0 for a search, 1 a check, 2 a look-ahead."""
+    def submit(el: str, val: float, k: float, need: frozenset[str], priority: float) -> Any:
+        """A trial for the executor: priority in [0, 1) for a search (:func:`urgency`), 1 a
+        check, 2 a look-ahead."""
         if ranked:
             return runner.submit(s, el, val, k, need, priority=priority)  # type: ignore[call-arg]
         return runner.submit(s, el, val, k, need)
@@ -133,15 +143,34 @@ def run_sweeps(
             need = frozenset(c for c in need if getattr(have, c) is None)
             if not need:
                 return have
-        for _fut, (k2, asked, subs) in flying.items():
+        for fut, (k2, asked, subs) in list(flying.items()):
             if k2 == key and asked & need:
+                if not subs and ranked and fut.cancel():
+                    # a look-ahead trial still queued, at the look-ahead's priority: submit it
+                    # again below at this one's (a search or a check must not wait behind
+                    # every other search and check)
+                    del flying[fut]
+                    continue
                 if sub not in subs:
                     subs.append(sub)
                 need = frozenset(need - asked)
         if need:
-            priority = 0 if isinstance(sub, Searcher) else 1
+            priority = urgency(sub, need) if isinstance(sub, Searcher) else 1
             flying[submit(el, val, k, need, priority)] = (key, delivers(need), [sub])
         return None
+
+    def urgency(x: Searcher, need: frozenset[str]) -> float:
+        """A search trial's priority in [0, 1): the longer the chain still ahead of it (the
+        trials its criteria's searches at this and the later values still expect), the smaller
+        (the sooner it runs): the longest chain bounds when the map is complete."""
+        chain = chains[x.element]
+        left = 0
+        for c in need:
+            n = 0
+            for y in chain[chain.index(x) :]:
+                n += y.remaining_estimate((c,)) if y.active(c) else UNSTARTED
+            left = max(left, n)
+        return 1.0 / (2.0 + left)
 
     def speculate(el: str, val: float, k: float, c: str) -> None:
         """Run a trial nobody asked for yet (a look-ahead k_e), unless known or in flight."""

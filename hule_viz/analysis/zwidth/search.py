@@ -203,11 +203,11 @@ class Searcher:
             b.step = b.step * b.step
             b.expand_k = None
 
-    def remaining_estimate(self) -> int:
-        """Trials still expected (for the progress bar)."""
+    def remaining_estimate(self, criteria: tuple[str, ...] | None = None) -> int:
+        """Trials still expected (for the progress bar), of ``criteria`` (None: all)."""
         n = 0
         tol = math.log1p(self.s.rel_tol)
-        for c in self.s.criteria:
+        for c in self.s.criteria if criteria is None else criteria:
             if self.done_c(c):
                 continue
             b = self.brackets[c]
