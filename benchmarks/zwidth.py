@@ -18,13 +18,13 @@ trial of each, the wall ratios, and whether the results are identical (they must
             trial time, the wall time and the floor (trials x CPU per trial / workers), with the
             machine's load average beside it. --plant able: the same on the able plant.
 
---map EL    one element of the page's map as the page computes it (``run_zwidth_session`` on the
-            session settings of a fresh page, ``--plant`` ideal or able, the paper's values, no
-            cache, ``--workers``): when the first point arrives, when the map is complete (its
-            last point: the page's curve is whole) and when the sweep ends (the interval checks
-            run after the searches), with the trials and the floor (trials x CPU / workers).
-            --warm: twice on the same worker processes, as the page keeps them (the second
-            computation starts on warm workers).
+--map EL    one element of the page's map as the page computes it (``run_zwidth_session`` on
+            the session settings of a fresh page, ``--plant`` ideal or able, the paper's values, the
+            criterion the map draws (``MAP_CRITERIA``), no cache, ``--workers``): when the first
+            point arrives, when the map is complete (its last point: the page's curve is whole)
+            and when the sweep ends (the interval checks run after the searches), with the
+            trials and the floor (trials x CPU / workers). --warm: twice on the same worker
+            processes, as the page keeps them (the second computation starts on warm workers).
 --simulate  the sweep's real scheduler on a verdict oracle (each value's verdict threshold
             from the shipped results; it reproduces their trial counts per value exactly) in
             simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
@@ -234,7 +234,7 @@ def page_map(
     t0 = time.perf_counter()
     out = zwidth.run_zwidth_session(
         cfg, element, values, workers=workers, use_cache=False, executor=executor,
-        lookahead=lookahead,
+        lookahead=lookahead, settings=ZwidthSettings(criteria=zwidth.MAP_CRITERIA),
         on_point=lambda *_: points.append(time.perf_counter() - t0),
         on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
     )  # fmt: skip
@@ -307,7 +307,8 @@ class _OracleExecutor:
         return fut
 
     def _start(self, batch: list[Any]) -> None:
-        batch = [it for it in batch if not it[3].cancelled()]
+        # running: no longer cancellable (as the pool's hand-out marks them)
+        batch = [it for it in batch if it[3].set_running_or_notify_cancel()]
         if batch:
             d = self.cost(len(batch)) * len(batch)
             self.running.append((self.t + d, batch))

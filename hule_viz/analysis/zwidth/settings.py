@@ -19,6 +19,7 @@ __all__ = [
     "CRITERIA",
     "ELEMENT_PARAM",
     "K_CAP",
+    "MAP_CRITERIA",
     "PAPER_VALUES",
     "SEARCH_VERSION",
     "ZwidthSettings",
@@ -50,6 +51,11 @@ when a change to :mod:`.search` or :mod:`.scheduler` changes which k_e are tried
 
 CRITERIA = ("passive", "stable")
 """The two verdicts a trial can give (E_c test, eq. 27; settled contact)."""
+
+MAP_CRITERIA: tuple[str, ...] = ("passive",)
+"""What the web page's map searches: it draws k_max (the E_c test, eq. 27) alone. Each
+criterion's search asks its k_e from its own verdicts only, so k_max is the same as in a sweep of
+both criteria (whose cached result also serves the map: :func:`.sweep.run_zwidth_many`)."""
 
 
 def default_controller(model: str = "hule7") -> str:

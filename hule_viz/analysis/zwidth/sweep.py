@@ -19,7 +19,7 @@ from hule_viz.errors import ParamError
 from .cache import cache_load, cache_store, params_key
 from .executor import Executor
 from .scheduler import CancelFlag, run_sweeps
-from .settings import ELEMENT_PARAM, PAPER_VALUES, ZwidthSettings
+from .settings import CRITERIA, ELEMENT_PARAM, PAPER_VALUES, ZwidthSettings
 from .trial import TrialResult
 
 __all__ = [
@@ -130,8 +130,13 @@ def run_zwidth_many(
     keys = {el: params_key(s, el, vals) for el, vals in jobs.items()}
     out: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
+    both = dataclasses.replace(s, criteria=CRITERIA)
     for el in jobs:
         hit = cache_load(keys[el], write_dir=cache_dir) if use_cache else None
+        if hit is None and use_cache and s.criteria != CRITERIA:
+            # a sweep of both criteria holds this one's points: each criterion's search asks
+            # its k_e from its own verdicts only (``tests/test_zwidth_map.py``)
+            hit = cache_load(params_key(both, el, jobs[el]), write_dir=cache_dir)
         if hit is None:
             continue
         hit = dict(hit)

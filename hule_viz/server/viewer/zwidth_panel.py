@@ -3,15 +3,17 @@ setting against it, and a button that computes the map for this page's settings.
 
 The computation is a job of the server's :class:`~hule_viz.server.jobs.JobManager` (the API's
 ``GET /api/jobs`` sees it too) running :func:`hule_viz.analysis.zwidth.run_zwidth_session` on
-the page's current configuration (controller, K_d, B_d, gamma, t_f, plant; :func:`live_config`):
+the page's current configuration (controller, K_d, B_d, gamma, t_f, plant; :func:`live_config`),
+searching only the criterion the map draws (the E_c test,
+:data:`hule_viz.analysis.zwidth.MAP_CRITERIA`; a cached sweep of both criteria answers it too):
 its trials run in worker processes at a lowered priority, while the live loop keeps its own
 process, so the sweep does not make the loop late. The progress bar shows the sweep's own
 fraction done (after every trial), the curve fills in as each value's search ends, a cancel
-button stops the sweep between trials, and the result lands in the Z-width cache (a second
-press on the same settings is answered from it at once). The worker processes are kept between
-computations (started, their modules and compiled kernels loaded, the last settings' approach
-to the wall done): a computation after the first starts its trials at once instead of after
-the second or so that a cold start takes (``python benchmarks/zwidth.py --map EL --warm``).
+button stops the sweep between trials, and the result lands in the Z-width cache (a second press
+on the same settings is answered from it at once). The worker processes are kept between
+computations (started, their modules and compiled kernels loaded, the last settings' approach to
+the wall done): a computation after the first starts its trials at once instead of after the
+second or so that a cold start takes (``python benchmarks/zwidth.py --map EL --warm``).
 They are stopped after :data:`IDLE_S` without a computation, and when the page closes.
 """
 
@@ -319,6 +321,8 @@ class ZwidthPanel:
                     "progress": progress,
                     "on_point": sweep.on_point,
                     "cancel": progress.cancelled,
+                    # the map draws k_max alone: search that criterion only
+                    "settings": zwidth.ZwidthSettings(criteria=zwidth.MAP_CRITERIA),
                 }
                 try:
                     if self.model == cfg.model:  # this page's settings
