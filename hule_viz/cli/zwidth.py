@@ -86,7 +86,8 @@ def add_sweep_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="N",
         help="also run the k_e each search would ask next after either verdict, N levels deep"
-        " (the same results; worth it with idle workers; default 1 on dask, 0 locally)",
+        " (the same results; worth it with idle workers; default 1 with --workers 2 or more and"
+        " on dask, 0 with --workers 1)",
     )
     p.add_argument("--no-cache", action="store_true", help="recompute even if cached")
     p.add_argument(
