@@ -7,7 +7,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hule_viz.analysis.compare import compare, markdown
 from hule_viz.cli.common import add_plant_args, plant_config
 
 __all__ = ["register"]
@@ -24,6 +23,8 @@ def register(sub: Any) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the table, print it, optionally save it (Markdown or JSON by the suffix)."""
+    from hule_viz.analysis.compare import compare, markdown  # the sessions: when run only
+
     result = compare(plant=plant_config(args))
     text = markdown(result)
     if args.out:

@@ -13,7 +13,6 @@ import json
 from typing import Any
 
 from hule_viz.cli.common import emit
-from hule_viz.lessons import load_lessons, run_lesson
 
 __all__ = ["register"]
 
@@ -27,6 +26,8 @@ def register(sub: Any) -> None:
 
 
 def _cmd_lessons(args: argparse.Namespace) -> int:
+    from hule_viz.lessons import load_lessons, run_lesson  # the sessions: when run only
+
     if args.check:
         result = run_lesson(args.check)
         emit(args, result, _format_check)
