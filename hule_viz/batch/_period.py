@@ -41,6 +41,7 @@ from hule_viz.control._kernels_linalg import (
     phi_from_factor_into,
     sincos_into,
 )
+from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.sim._kernels import (
     encoder_sample_into,
     hold_torque_into,
@@ -353,7 +354,7 @@ def _trial(  # type: ignore[no-untyped-def]
     if c[C_FROZEN_RB] == 0.0:
         for k in range(n):
             kg[k] = (0.5 * T) * inv_g_rb[i, k]
-        if not nal_taylor_into(C_rb[i], s_B, kg, 1e-3, C_new):
+        if not nal_taylor_into(C_rb[i], s_B, kg, TAYLOR_THETA, C_new):
             s_B_out[i] = s_B
             s_a_out[i] = s_a
             tau_out[i] = tau
@@ -362,7 +363,7 @@ def _trial(  # type: ignore[no-untyped-def]
     if c[C_FROZEN_ACT] == 0.0:
         for k in range(n):
             kg[k] = (0.5 * T) * inv_g_act[i, k]
-        if not nal_taylor_into(C_act[i], s_a, kg, 1e-3, C_new):
+        if not nal_taylor_into(C_act[i], s_a, kg, TAYLOR_THETA, C_new):
             s_a_out[i] = s_a
             tau_out[i] = tau
             return NAL_ACT

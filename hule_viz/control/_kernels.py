@@ -23,7 +23,6 @@ from hule_viz.control._kernels_linalg import (
     log3,
     min_norm_correction,
     min_norm_correction_into,
-    nal_taylor_into,
     nal_taylor_step,
     orientation_error,
     orientation_error_into,
@@ -33,29 +32,12 @@ from hule_viz.control._kernels_linalg import (
 )
 
 __all__ = [
-    "AVAILABLE",
-    "KIN_COLS",
-    "chain_kinematics",
-    "chain_kinematics_into",
-    "impedance_task",
-    "log3",
-    "min_norm_correction",
-    "nal_taylor_into",
-    "nal_taylor_step",
-    "orientation_error",
-    "phi_from_factor",
-    "solve_spd6",
-    "vdc_forces",
-    "vdc_forces_cut",
-    "vdc_forces_into",
-    "vdc_step",
-    "vdc_step_cut",
-    "vdc_task_velocity",
-    "vdc_task_velocity_into",
-    "vdc_torques",
-    "vdc_torques_cut",
-    "vdc_torques_into",
-]
+    "AVAILABLE", "KIN_COLS", "chain_kinematics", "chain_kinematics_into", "impedance_task",
+    "log3", "min_norm_correction", "nal_taylor_step", "orientation_error", "phi_from_factor",
+    "solve_spd6", "vdc_forces", "vdc_forces_cut", "vdc_forces_into", "vdc_step", "vdc_step_cut",
+    "vdc_step_into", "vdc_task_velocity", "vdc_task_velocity_into", "vdc_torques",
+    "vdc_torques_cut", "vdc_torques_into",
+]  # fmt: skip
 
 
 @njit(cache=True, fastmath=False)
@@ -340,12 +322,40 @@ def vdc_step_cut(  # type: ignore[no-untyped-def]
 ):
     """:func:`vdc_step` that also fills ``kin`` (:data:`KIN_COLS`; all but tau) unless it has
     no rows."""
-    R, p, Jw, dJw = chain_kinematics(q, qd, place_R, place_p, axes)
+    n = q.shape[0]
+    sn = local1(NMAX) if n <= NMAX else np.empty(n)
+    cn = local1(NMAX) if n <= NMAX else np.empty(n)
+    sincos_into(q, sn, cn)
+    tau_a_r = np.zeros(n)
+    e_V = np.zeros((n, 6))
+    s_B = np.zeros((n, 10))
+    vdc_step_into(
+        sn, cn, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes,
+        kin, tau_a_r, e_V, s_B,
+    )  # fmt: skip
+    return tau_a_r, e_V, s_B
+
+
+@njit(cache=True, fastmath=False)
+def vdc_step_into(  # type: ignore[no-untyped-def]
+    sn, cn, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes, kin,
+    tau_a_r, e_V, s_B,
+):  # fmt: skip
+    """:func:`vdc_step_cut` from sin q and cos q (n,), into tau_a_r (n,), e_V (n, 6) and s_B
+    (n, 10), the chain's kinematics on the stack."""
+    n = qd.shape[0]
+    small = n <= NMAX
+    R = local3(NMAX, 3, 3) if small else np.empty((n, 3, 3))
+    p = local2(NMAX, 3) if small else np.empty((n, 3))
+    Jw = local2(6, NMAX) if small else np.empty((6, n))
+    dJw = local2(6, NMAX) if small else np.empty((6, n))
+    chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw)
     if kin.shape[0] > 0:
         _keep(R, p, Jw, dJw, qd, qd_r, kin)
-    return vdc_forces_cut(
-        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30]
-    )
+    vdc_forces_into(
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30],
+        e_V, s_B, tau_a_r,
+    )  # fmt: skip
 
 
 @njit(cache=True, fastmath=False)
@@ -407,9 +417,7 @@ def vdc_torques_cut(  # type: ignore[no-untyped-def]
     n = q.shape[0]
     sn = local1(NMAX) if n <= NMAX else np.empty(n)
     cn = local1(NMAX) if n <= NMAX else np.empty(n)
-    for i in range(n):
-        sn[i] = np.sin(q[i])
-        cn[i] = np.cos(q[i])
+    sincos_into(q, sn, cn)
     tau = np.empty(n)
     e_V = np.zeros((n, 6))
     e_a = np.empty(n)
@@ -433,18 +441,10 @@ def vdc_torques_into(  # type: ignore[no-untyped-def]
     keep = kin.shape[0] > 0
     for i in range(n):
         qdd_r[i] += beta * ((qd_r[i] - qd_r_prev[i]) / T - qdd_r[i])
-    small = n <= NMAX
-    R = local3(NMAX, 3, 3) if small else np.empty((n, 3, 3))
-    p = local2(NMAX, 3) if small else np.empty((n, 3))
-    Jw = local2(6, NMAX) if small else np.empty((6, n))
-    dJw = local2(6, NMAX) if small else np.empty((6, n))
-    tau_a_r = local1(NMAX) if small else np.empty(n)
-    chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw)
-    if keep:
-        _keep(R, p, Jw, dJw, qd, qd_r, kin)
-    vdc_forces_into(
-        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30],
-        e_V, s_B, tau_a_r,
+    tau_a_r = local1(NMAX) if n <= NMAX else np.empty(n)
+    vdc_step_into(
+        sn, cn, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, place_R, place_p, axes,
+        kin, tau_a_r, e_V, s_B,
     )  # fmt: skip
     for i in range(n):
         e = qd_r[i] - qd[i]
