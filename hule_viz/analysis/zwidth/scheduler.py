@@ -285,6 +285,10 @@ def run_sweeps(
         if executor is None:
             runner.close()
     wall = time.perf_counter() - t0
+    # the physical trials the searches and checks used (not the look-ahead ones no search
+    # asked for: how many ran depends on the timing)
+    used = {(*physical(x.element, x.value), k) for x in searchers for k in x.trials}
+    used |= {(*physical(el, v), k) for (el, v), c in checks.items() for k in c["trials"]}
     out: dict[str, dict[str, Any]] = {}
     for el, chain in chains.items():
         points = [x.result() for x in chain]
@@ -299,7 +303,7 @@ def run_sweeps(
         ]
         values = [float(v) for v in jobs[el]]
         out[el] = result_dict(s, el, values, points, interval, chain, wall)
-        out[el]["physical_trials"] = len(known)
+        out[el]["physical_trials"] = len(used)
     if progress is not None:
         progress(1.0)
     return out

@@ -239,9 +239,7 @@ class ZwidthPanel:
         """Cancel a running computation; stop the workers and the page's own job manager."""
         self.cancel()
         with self._pool_lock:
-            if self._idle_timer is not None:
-                self._idle_timer.cancel()
-                self._idle_timer = None
+            self._cancel_idle_stop()
             self._drop_pool()
         if self._own_jobs:
             self.jobs.shutdown()
@@ -251,9 +249,7 @@ class ZwidthPanel:
         """The worker pool for a computation (made on first use, in the calling thread: its
         workers inherit that thread's priority)."""
         with self._pool_lock:
-            if self._idle_timer is not None:
-                self._idle_timer.cancel()
-                self._idle_timer = None
+            self._cancel_idle_stop()
             if self._executor is None:
                 self._executor = zwidth.LocalExecutor(self.workers, batch=True)
             self._pool_users += 1
@@ -277,6 +273,12 @@ class ZwidthPanel:
             if self._pool_users == 0:
                 self._drop_pool()
                 self._idle_timer = None
+
+    def _cancel_idle_stop(self) -> None:
+        """Cancel a pending idle stop (pool lock held)."""
+        if self._idle_timer is not None:
+            self._idle_timer.cancel()
+            self._idle_timer = None
 
     def _drop_pool(self) -> None:
         """Stop the workers (pool lock held)."""
