@@ -72,3 +72,19 @@ def test_lookahead_and_order_change_no_result(model: str) -> None:
         runs.append(ex.runs)
     assert all(o == outs[0] for o in outs[1:])
     assert runs[3] > runs[0]  # the look-ahead ran trials nobody asked for
+
+
+def test_lookahead_lists_the_ok_verdicts_next_k_first() -> None:
+    """A pool with one worker to spare runs the first look-ahead k_e: the one after an ok
+    verdict (a search climbs from its start while its verdicts are ok), level by level."""
+    from hule_viz.analysis.zwidth.search import Searcher
+
+    s = ZwidthSettings(criteria=("passive",)).resolved()
+    x = Searcher("damping", 10.0, s)
+    x.activate("passive", 5000.0)
+    (k,) = x.requests()
+    one = x.lookahead("passive", k, 1)
+    assert len(one) == 2 and one[0] > k > one[1]  # ok: expand up; failed: step down
+    two = x.lookahead("passive", k, 2)
+    assert two[:2] == one and len(two) > 2  # level 1 before level 2
+    assert x.requests() == {k: frozenset({"passive"})}  # computed on copies

@@ -202,7 +202,7 @@ def run_sweeps(
                     progressed = True
                     continue
                 for c in need:
-                    for k2 in sorted(x.lookahead(c, k, lookahead)):
+                    for k2 in x.lookahead(c, k, lookahead):
                         speculate(x.element, x.value, k2, c)
             if not progressed:
                 break

@@ -71,6 +71,10 @@ class Searcher:
 
     PREDICTED_STEP = 1.04
 
+    LOOKAHEAD_OK_FIRST = True
+    """:meth:`lookahead` lists the k_e after an ok verdict before the one after a failed one
+    (False: the other way round, for the comparison of ``benchmarks/zwidth.py --simulate``)."""
+
     def __init__(self, element: str, value: float, s: ZwidthSettings) -> None:
         self.element = element
         self.value = value
@@ -141,25 +145,36 @@ class Searcher:
                 break
         return {k: frozenset(v) for k, v in out.items()}
 
-    def lookahead(self, c: str, k: float, depth: int = 1) -> set[float]:
+    def lookahead(self, c: str, k: float, depth: int = 1) -> list[float]:
         """The k_e [N/m] criterion ``c`` asks for next after either verdict at ``k`` (its
         request now), ``depth`` levels deep: trials worth running before the verdict is known.
 
-        Computed on copies; this searcher is not changed. Running them changes nothing but the
-        time: a criterion still learns only from the k_e it asks for.
+        In the order worth running them: level by level, and in each level the k_e after an ok
+        verdict first. A search goes up from its start (``k_start``, or the prediction from the
+        previous value) while its verdicts are ok, so there the ok branch is the likely one; in
+        its bisection either is (the geometric mid-point). A pool with one worker to spare runs
+        the first; in the simulation of the page's mass map (``python benchmarks/zwidth.py
+        --simulate``) this order completes it in 63 trial times instead of 72 (the failed
+        verdict's first, :attr:`LOOKAHEAD_OK_FIRST` False). Computed on copies; this searcher is
+        not changed. Running them changes nothing but the time: a criterion still learns only
+        from the k_e it asks for.
         """
-        out: set[float] = set()
-        if depth <= 0:
-            return out
-        for ok in (True, False):
-            y = self._fork()
-            y._asked[c].add(k)
-            y._apply(c, _Verdict(k, ok))
-            k2 = y._next(c)
-            if k2 is None or k2 == k:
-                continue
-            out.add(k2)
-            out |= y.lookahead(c, k2, depth - 1)
+        out: list[float] = []
+        level: list[tuple[Searcher, float]] = [(self, k)]
+        for _ in range(max(0, depth)):
+            below: list[tuple[Searcher, float]] = []
+            for x, k1 in level:
+                for ok in (True, False) if self.LOOKAHEAD_OK_FIRST else (False, True):
+                    y = x._fork()
+                    y._asked[c].add(k1)
+                    y._apply(c, _Verdict(k1, ok))
+                    k2 = y._next(c)
+                    if k2 is None or k2 == k1:
+                        continue
+                    below.append((y, k2))
+                    if k2 not in out:
+                        out.append(k2)
+            level = below
         return out
 
     def _fork(self) -> Searcher:
