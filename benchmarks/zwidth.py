@@ -23,8 +23,11 @@ trial of each, the wall ratios, and whether the results are identical (they must
             criterion the map draws (``MAP_CRITERIA``), no cache, ``--workers``): when the first
             point arrives, when the map is complete (its last point: the page's curve is whole)
             and when the sweep ends (the interval checks run after the searches), with the
-            trials and the floor (trials x CPU / workers). --warm: twice on the same worker
-            processes, as the page keeps them (the second computation starts on warm workers).
+            trials and the floor (trials x CPU / workers). The workers are forked from a
+            warm template process (hule_viz.analysis.zwidth.workers), which the server starts
+            at launch: the benchmark waits for it first, unless --cold-template.
+            --warm: twice on the same worker processes, as the page keeps them (the second
+            computation starts on workers that hold its settings' snapshot).
 --simulate  the sweep's real scheduler on a verdict oracle (each value's verdict threshold
             from the shipped results; it reproduces their trial counts per value exactly) in
             simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
@@ -51,7 +54,8 @@ from typing import Any
 from tqdm import tqdm
 
 from hule_viz.analysis import zwidth
-from hule_viz.analysis.zwidth import PAPER_VALUES, LocalExecutor, ZwidthSettings
+from hule_viz.analysis.zwidth import PAPER_VALUES, LocalExecutor, ZwidthSettings, workers
+from hule_viz.analysis.zwidth.search import Searcher
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -381,6 +385,20 @@ def simulate(workers: int) -> None:
             if lookahead == 0 and policy == "ranked":
                 chains = dict(ex.chain)
         (el, c), n = max(chains.items(), key=lambda kv: kv[1])
+        if name != "grid":  # the page's map: its criterion alone
+            for ok_first in (False, True):
+                Searcher.LOOKAHEAD_OK_FIRST = ok_first
+                ex = _OracleExecutor("ranked", flat, workers)
+                last = [0.0]
+                zwidth.run_sweeps(ZwidthSettings(criteria=zwidth.MAP_CRITERIA), jobs,
+                                  executor=ex, interval_points=3, lookahead=1,
+                                  on_point=lambda _e, _p, ex=ex, last=last: last.__setitem__(
+                                      0, ex.t))  # fmt: skip
+                order = "ok verdict's first" if ok_first else "failed verdict's first"
+                print(f"  {name:8s} {'map, LA1, ' + order:22s}: {ex.runs} trials, {ex.t:5.1f} s"
+                      f" (last point at {last[0]:5.1f} s = {last[0] / flat(1):.0f} trial"
+                      f" times)")  # fmt: skip
+            Searcher.LOOKAHEAD_OK_FIRST = True
         print(f"  {'':8s} longest chain: {el} {c}, {n} search trials one after the other"
               f" (each value's search starts from the previous one's result): the map cannot be"
               f" complete before {n} x CPU per trial = {n * flat(1):.1f} s at 0.24 s, whatever"
@@ -406,6 +424,9 @@ def main() -> None:
         default=None,
         help="with --map: the sweep's look-ahead depth (default: the executor's)",
     )
+    ap.add_argument("--cold-template", action="store_true",
+                    help="with --map: do not wait for the workers' template first (it starts"
+                    " with the first pool, as a command that sweeps at once)")  # fmt: skip
     ap.add_argument("--warm", action="store_true",
                     help="with --map: twice on the same workers, as the page computes")  # fmt: skip
     ap.add_argument("--simulate", action="store_true",
@@ -420,6 +441,8 @@ def main() -> None:
         return
     if args.map:
         la = args.lookahead
+        if not args.cold_template:  # as on the page: the server starts the template at launch
+            workers.wait_ready()
         if not args.warm:
             page_map(args.map, args.plant, args.workers, lookahead=la)
             return

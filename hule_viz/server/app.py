@@ -111,6 +111,7 @@ class ServeApp:
         from hule_viz.config import SessionConfig
         from hule_viz.server.runtime import LiveRuntime
         from hule_viz.server.viewer import LiveViewer
+        from hule_viz.server.viewer.zwidth_panel import warm_sweep_workers
         from hule_viz.session import Session
 
         session = self._session
@@ -123,6 +124,7 @@ class ServeApp:
         try:
             # the runtime first: in process mode it forks, best before any server thread exists
             self.runtime.start()
+            warm_sweep_workers()  # the Z-width tab's worker template, at a lowered priority
             self.server = self._viser()
             viewer_kw = {"jobs": self.jobs, **self.viewer_kw}
             self.viewer = LiveViewer(self.runtime, self.server, **viewer_kw)
@@ -138,6 +140,7 @@ class ServeApp:
         """Per-client mode: no shared session; a sandbox per browser, listed by the API."""
         from hule_viz.config import SessionConfig
         from hule_viz.server.clients import ClientSessions
+        from hule_viz.server.viewer.zwidth_panel import warm_sweep_workers
         from hule_viz.session import Session
 
         cfg = (
@@ -159,6 +162,7 @@ class ServeApp:
             )
             self._start_api(None)
             self.clients.start()
+            warm_sweep_workers()
         except BaseException:
             self.stop()
             raise

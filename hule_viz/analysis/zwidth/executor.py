@@ -1,4 +1,5 @@
-"""Where trials run: this process, or a pool of spawned worker processes.
+"""Where trials run: this process, or a pool of worker processes (forked from a warm template:
+:mod:`.workers`).
 
 An executor takes trials (settings, element, value, k_e, the verdicts needed) and returns a
 :class:`concurrent.futures.Future` of the :class:`~.trial.TrialResult`. Each value's search
@@ -17,13 +18,14 @@ import concurrent.futures as cf
 import dataclasses
 import functools
 import logging
-import multiprocessing
 import os
+import threading
 from typing import Any, Protocol
 
 from .batched import TrialQueue, batch_job, on_done, run_trials
 from .settings import ZwidthSettings
 from .trial import TrialResult, precontact_session, run_trial, settings_key
+from .workers import context as workers_context
 
 __all__ = ["Executor", "LocalExecutor", "trial_job", "warm_job"]
 
@@ -46,8 +48,11 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
-def _worker_init() -> None:
+def _worker_init(nice: int = 0) -> None:
     logging.basicConfig(level=logging.WARNING)
+    current = os.getpriority(os.PRIO_PROCESS, 0)
+    if nice > current:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
 
 
 def trial_job(
@@ -73,7 +78,7 @@ def warm_job(sd: dict[str, Any]) -> None:
 
 
 class LocalExecutor:
-    """Trials in this process (workers <= 1) or in a pool of spawned processes.
+    """Trials in this process (workers <= 1) or in a pool of worker processes (:mod:`.workers`).
 
     batch: queue the trials and run them through the lockstep engine at :meth:`flush` (the
     same results; ``mode``: the engine's mode, ``threads``: MuJoCo threads of its threads
@@ -103,21 +108,22 @@ class LocalExecutor:
         self.pool: cf.ProcessPoolExecutor | None = None
         self._warmed: str | None = None  # settings key of the last :meth:`prepare`
         if self.workers > 1:
-            # one BLAS thread per worker: the machine's cores are the workers
-            for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-                os.environ.setdefault(var, "1")
+            # the workers run at the priority of the thread that makes the pool (the page's
+            # sweep thread lowers its own), whoever forks them (docs/zwidth.md, "Speed")
+            nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
             self.pool = cf.ProcessPoolExecutor(
-                self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_worker_init,
+                self.workers, mp_context=workers_context(), initializer=_worker_init,
+                initargs=(nice,),
             )  # fmt: skip
 
     def prepare(self, s: ZwidthSettings) -> None:
         """Start every free worker on resolved settings ``s`` now (:func:`warm_job`).
 
-        A pool spawns its processes on demand, and a spawned process takes about a second
-        (imports, kernels, the snapshot) before its first trial: the second worker would only
-        start once a second trial can run, and then start cold. Nothing happens if the pool
-        was last prepared for the same settings (its processes keep the snapshot).
+        A pool starts its processes on demand: the second worker would only start once a
+        second trial can run, and then make its settings' snapshot (0.35 s) before its first
+        trial (a spawned one would also pay the imports and the kernels, about a second).
+        Nothing happens if the pool was last prepared for the same settings (its processes
+        keep the snapshot).
         """
         if self.pool is None:
             return

@@ -10,11 +10,12 @@ its trials run in worker processes at a lowered priority, while the live loop ke
 process, so the sweep does not make the loop late. The progress bar shows the sweep's own
 fraction done (after every trial), the curve fills in as each value's search ends, a cancel
 button stops the sweep between trials, and the result lands in the Z-width cache (a second press
-on the same settings is answered from it at once). The worker processes are kept between
-computations (started, their modules and compiled kernels loaded, the last settings' approach to
-the wall done): a computation after the first starts its trials at once instead of after the
-second or so that a cold start takes (``python benchmarks/zwidth.py --map EL --warm``).
-They are stopped after :data:`IDLE_S` without a computation, and when the page closes.
+on the same settings is answered from it at once). The worker processes are forked from a
+template process that the server starts at launch (:func:`warm_sweep_workers`; its modules and
+compiled kernels loaded, the default trial's approach to the wall done), so even the first
+computation's workers start at once; they are kept between computations (the last settings'
+approach to the wall done too: ``python benchmarks/zwidth.py --map EL --warm``), and stopped
+after :data:`IDLE_S` without a computation, and when the page closes.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 import viser
 
 from hule_viz.analysis import zwidth
+from hule_viz.analysis.zwidth.workers import start_early
 from hule_viz.config import SessionConfig, apply_params
 from hule_viz.resources import asset_path, cache_dir
 from hule_viz.server.jobs import Job, JobManager, JobProgress, PoolFullError
@@ -43,6 +45,7 @@ __all__ = [
     "ZwidthPanel",
     "live_config",
     "load_zwidth_curve",
+    "warm_sweep_workers",
 ]
 
 log = logging.getLogger(__name__)
@@ -61,6 +64,20 @@ IDLE_S = 600.0
 """Seconds without a computation after which the tab stops its worker processes."""
 
 Curve = list[tuple[float, float]]
+
+
+def warm_sweep_workers() -> threading.Thread:
+    """Start the template the tab's workers are forked from (:func:`start_early`) at
+    :data:`SWEEP_NICE`: it warms up beside the live loop at a lowered priority, and every sweep
+    of the server runs at that level or lower (a worker's is never above the template's)."""
+
+    def run() -> None:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SWEEP_NICE)
+        start_early()
+
+    t = threading.Thread(target=run, name="zwidth-template", daemon=True)
+    t.start()
+    return t
 
 
 def _cache_dirs() -> list[Path]:

@@ -1,0 +1,76 @@
+"""The sweep's worker processes: forked from a warm template (docs/zwidth.md, "Speed"), at the
+priority of the thread that makes the pool, and spawned where asked."""
+
+from __future__ import annotations
+
+import functools
+import os
+import threading
+
+import pytest
+
+from hule_viz.analysis.zwidth import LocalExecutor, ZwidthSettings, workers
+from hule_viz.analysis.zwidth.trial import settings_key
+
+forkserver = pytest.mark.skipif(
+    workers.start_method() != "forkserver", reason="no fork server on this platform"
+)
+
+
+def _snapshot_keys() -> list[str]:
+    """In a worker: the settings keys of the pre-contact snapshots it holds."""
+    from hule_viz.analysis.zwidth import trial
+
+    return list(trial._SNAPSHOTS)
+
+
+def test_the_start_method_follows_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(workers.START_METHOD_ENV, "spawn")
+    assert workers.start_method() == "spawn"
+    monkeypatch.setenv(workers.START_METHOD_ENV, "")
+    assert workers.start_method() in ("forkserver", "spawn")
+
+
+@forkserver
+def test_a_forked_worker_starts_warm() -> None:
+    """The template approached the default trial's wall: a worker has its snapshot before it
+    has run anything (the page's and the paper grid's trials start at once)."""
+    ex = LocalExecutor(2, batch=True)
+    try:
+        assert ex.pool is not None
+        keys = ex.pool.submit(_snapshot_keys).result(timeout=120)
+    finally:
+        ex.close()
+    assert settings_key(ZwidthSettings().resolved()) in keys
+
+
+def _worker_nice(ex: LocalExecutor) -> int:
+    assert ex.pool is not None
+    job = functools.partial(os.getpriority, os.PRIO_PROCESS, 0)
+    return int(ex.pool.submit(job).result(timeout=120))
+
+
+def test_workers_run_at_the_priority_of_the_thread_that_makes_the_pool() -> None:
+    """The page's sweep thread lowers its priority so that the live loop stays on time; the
+    workers must follow it whoever forks them (a fork server runs at its own priority, which
+    may itself be lowered: a server starts it at the sweeps' level)."""
+    ex = LocalExecutor(2, batch=True)
+    try:
+        floor = _worker_nice(ex)  # this thread's, or the template's if that is lower
+    finally:
+        ex.close()
+    want = max(floor, os.getpriority(os.PRIO_PROCESS, 0)) + 3
+    out: dict[str, int] = {}
+
+    def make() -> None:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), want)
+        ex = LocalExecutor(2, batch=True)
+        try:
+            out["nice"] = _worker_nice(ex)
+        finally:
+            ex.close()
+
+    t = threading.Thread(target=make)
+    t.start()
+    t.join()
+    assert out["nice"] == want
