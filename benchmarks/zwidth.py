@@ -33,6 +33,8 @@ trial of each, the wall ratios, and whether the results are identical (they must
             simulated time with a CPU-per-trial model: the old hand-out (a batch per worker
             per flush) on the threads mode's cost vs the ranked hand-out on the fused mode's,
             and the idle-only look-ahead; trials, mean batch size, wall and worker use.
+--memory    RSS, PSS and private memory of a pool's workers after a trial each, forked from
+            the template vs spawned, and the template's own.
 --write     (with --grid) store the results in the bundled cache (``hule-viz zwidth`` and the
             web page then read them) and write assets/zwidth/ (JSON, CSV, PNG per element) and
             docs/figures/zwidth.png.
@@ -349,6 +351,54 @@ class _OracleExecutor:
         pass
 
 
+def _rollup(pid: int) -> dict[str, int]:
+    """Rss, Pss and Private_Dirty [kB] of process ``pid`` (Linux /proc)."""
+    out: dict[str, int] = {}
+    with open(f"/proc/{pid}/smaps_rollup") as f:
+        for line in f:
+            key, _, rest = line.partition(":")
+            if key in ("Rss", "Pss", "Private_Dirty"):
+                out[key] = int(rest.split()[0])
+    return out
+
+
+def worker_memory(n: int = 2) -> None:
+    """Memory of a pool of ``n`` workers after one trial each: forked from the template vs
+    spawned (``/proc/PID/smaps_rollup``: RSS, PSS = each shared page divided among its users,
+    private dirty pages)."""
+    import concurrent.futures as cf
+    import dataclasses
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    from hule_viz.analysis.zwidth.batched import batch_job
+    from hule_viz.analysis.zwidth.executor import _worker_init
+
+    s = ZwidthSettings().resolved()
+    sd = dataclasses.asdict(s)
+    spec = ("mass", 0.28, 5000.0, frozenset({"passive"}))
+    print(f"{n} workers after one trial each (kB):")
+    for method in ("forkserver", "spawn"):
+        if method == "forkserver":
+            if workers.start_method() != "forkserver":
+                continue
+            workers.wait_ready()
+            ctx = workers.context()
+        else:
+            ctx = mp.get_context("spawn")
+        with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init) as pool:
+            for f in [pool.submit(batch_job, sd, [spec]) for _ in range(n)]:
+                f.result()
+            pids = sorted({pool.submit(os.getpid).result() for _ in range(4 * n)})
+            mem = [_rollup(p) for p in pids]
+            total = {k: sum(m[k] for m in mem) for k in ("Rss", "Pss", "Private_Dirty")}
+            print(f"  {method:10s} workers: RSS {total['Rss']}, PSS {total['Pss']}, private dirty"
+                  f" {total['Private_Dirty']} ({len(pids)} processes)")  # fmt: skip
+            if method == "forkserver":
+                t = _rollup(forkserver._forkserver._forkserver_pid)  # type: ignore[attr-defined]
+                print(f"  {'':10s} template: RSS {t['Rss']}, PSS {t['Pss']} (one per program)")
+
+
 def simulate(workers: int) -> None:
     """The sweep's scheduler on a verdict oracle (the shipped results) in simulated time:
     trials, batch sizes, wall and worker use of the paper's grid and of each element alone,
@@ -429,6 +479,11 @@ def main() -> None:
                     " with the first pool, as a command that sweeps at once)")  # fmt: skip
     ap.add_argument("--warm", action="store_true",
                     help="with --map: twice on the same workers, as the page computes")  # fmt: skip
+    ap.add_argument(
+        "--memory",
+        action="store_true",
+        help="memory of a pool's workers, forked from the template vs spawned",
+    )
     ap.add_argument("--simulate", action="store_true",
                     help="the scheduler on a verdict oracle, simulated time")  # fmt: skip
     args = ap.parse_args()
@@ -438,6 +493,9 @@ def main() -> None:
         ap.error("--write stores the standard (ideal plant) results only")
     if args.simulate:
         simulate(args.workers)
+        return
+    if args.memory:
+        worker_memory(args.workers)
         return
     if args.map:
         la = args.lookahead
