@@ -5,6 +5,9 @@ from __future__ import annotations
 import copy
 import json
 import math
+import subprocess
+import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -234,3 +237,45 @@ def test_plots_write_pngs(tmp_path: Path) -> None:
     session.run(0.3)
     assert plot_contact(session, tmp_path / "c.png").stat().st_size > 10_000
     assert not math.isnan(session.wall.E_c)
+
+
+# the hule_viz modules a trial imports whose source is NOT in the cache key, and why
+_UNHASHED = {
+    "hule_viz": "the package's __init__: no numbers",
+    "hule_viz._jit": "numba's switch and cache folder",
+    "hule_viz.errors": "exceptions",
+    "hule_viz.resources": "where files live",
+    "hule_viz.jsonable": "JSON conversion",
+    "hule_viz.commands": "the command model: a trial is built from its configuration",
+    "hule_viz.analysis": "the package's __init__",
+}
+# ... and the packages (with every submodule)
+_UNHASHED_PACKAGES = {
+    "hule_viz.batch": "equal to the serial path to the bit (tests/test_batch.py)",
+    "hule_viz.analysis.zwidth": "which k_e are tried: SEARCH_VERSION",
+}
+
+
+def _under(module: str, names: Iterable[str]) -> bool:
+    return any(module == n or module.startswith(n + ".") for n in names)
+
+
+def test_every_module_with_a_trials_numbers_is_in_the_cache_key() -> None:
+    """A cached result is served while the code hash holds: every module a trial runs must be in
+    it, or be listed above with its reason (the verdicts' module was once missing)."""
+    from hule_viz.analysis.zwidth.cache import CODE_MODULES
+
+    code = (
+        "import sys\n"
+        "from hule_viz.analysis.zwidth import ZwidthSettings, batched, trial\n"
+        "s = ZwidthSettings().resolved()\n"
+        "batched.run_trials(s, [('mass', 0.28, 3000.0, frozenset({'passive'}))])\n"
+        "trial.run_trial(s, 'damping', 10.0, 3000.0, frozenset({'passive', 'stable'}))\n"
+        "print(' '.join(m for m in sys.modules if m.startswith('hule_viz')))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    hashed = [*CODE_MODULES, *_UNHASHED_PACKAGES]
+    loose = [m for m in out.stdout.split() if m not in _UNHASHED and not _under(m, hashed)]
+    assert loose == [], f"modules a trial runs but the cache key ignores: {loose}"
