@@ -74,3 +74,19 @@ def test_workers_run_at_the_priority_of_the_thread_that_makes_the_pool() -> None
     t.start()
     t.join()
     assert out["nice"] == want
+
+
+@forkserver
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
+def test_the_template_stays_single_threaded() -> None:
+    """A fork copies only the forking thread: a lock another thread of the template held at that
+    moment would stay locked in the worker forever. Its warm-up must start no thread."""
+    from multiprocessing import forkserver as fs
+
+    workers.wait_ready()
+    pid = getattr(getattr(fs, "_forkserver", None), "_forkserver_pid", None)
+    if pid is None:  # pragma: no cover - another Python's internals
+        pytest.skip("this Python does not expose the fork server's process")
+    with open(f"/proc/{pid}/status") as f:
+        threads = next(int(line.split()[1]) for line in f if line.startswith("Threads:"))
+    assert threads == 1
