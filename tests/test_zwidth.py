@@ -248,11 +248,21 @@ _UNHASHED = {
     "hule_viz.jsonable": "JSON conversion",
     "hule_viz.commands": "the command model: a trial is built from its configuration",
     "hule_viz.analysis": "the package's __init__",
+    "hule_viz.analysis.zwidth": "the package's __init__",
+    "hule_viz.analysis.zwidth.settings": "its values are in the key (params_key)",
+    "hule_viz.analysis.zwidth.search": "which k_e are tried: SEARCH_VERSION",
+    "hule_viz.analysis.zwidth.scheduler": "which k_e are tried: SEARCH_VERSION",
+    "hule_viz.analysis.zwidth.checks": "which k_e are tried: SEARCH_VERSION",
+    "hule_viz.analysis.zwidth.cache": "the key itself",
+    "hule_viz.analysis.zwidth.eps": "a study of its own",
+    "hule_viz.analysis.zwidth.executor": "where trials run",
+    "hule_viz.analysis.zwidth.workers": "where trials run",
+    "hule_viz.analysis.zwidth.report": "the output's form",
+    "hule_viz.analysis.zwidth.sweep": "the cache's use",
 }
 # ... and the packages (with every submodule)
 _UNHASHED_PACKAGES = {
     "hule_viz.batch": "equal to the serial path to the bit (tests/test_batch.py)",
-    "hule_viz.analysis.zwidth": "which k_e are tried: SEARCH_VERSION",
 }
 
 
@@ -262,9 +272,11 @@ def _under(module: str, names: Iterable[str]) -> bool:
 
 def test_every_module_with_a_trials_numbers_is_in_the_cache_key() -> None:
     """A cached result is served while the code hash holds: every module a trial runs must be in
-    it, or be listed above with its reason (the verdicts' module was once missing)."""
-    from hule_viz.analysis.zwidth.cache import CODE_MODULES
+    it, or be listed above with its reason (the verdicts' module was once missing), and every
+    name in the key must be a module (a renamed one would silently drop out)."""
+    from hule_viz.analysis.zwidth.cache import CODE_MODULES, _sources
 
+    assert [m for m in CODE_MODULES if not _sources(m)] == []
     code = (
         "import sys\n"
         "from hule_viz.analysis.zwidth import ZwidthSettings, batched, trial\n"
@@ -279,3 +291,17 @@ def test_every_module_with_a_trials_numbers_is_in_the_cache_key() -> None:
     hashed = [*CODE_MODULES, *_UNHASHED_PACKAGES]
     loose = [m for m in out.stdout.split() if m not in _UNHASHED and not _under(m, hashed)]
     assert loose == [], f"modules a trial runs but the cache key ignores: {loose}"
+
+
+@pytest.mark.parametrize("element", ["damping", "mass", "tdpa"])
+def test_the_shipped_results_are_this_codes(element: str) -> None:
+    """The bundled cache answers the paper's grids (and TDPA's) with this code: a change to a
+    module of the code hash must regenerate them (docs/zwidth.md, "Regenerating the shipped
+    results"), or the page and ``hule-viz zwidth`` would recompute them on every machine."""
+    s = ZwidthSettings().resolved()
+    key = cache.params_key(s, element, zwidth.PAPER_VALUES[element])
+    path = cache.cache_path(key, cache.bundled_dir())
+    assert path.is_file(), path
+    data = json.loads(path.read_text())
+    assert data["key"] == json.loads(json.dumps(key))
+    assert data["code_hash"] == cache.code_hash(controller=s.controller), "regenerate: " + str(path)

@@ -5,12 +5,20 @@ from __future__ import annotations
 
 import functools
 import os
+import sys
 import threading
 
 import pytest
 
-from hule_viz.analysis.zwidth import LocalExecutor, ZwidthSettings, workers
-from hule_viz.analysis.zwidth.trial import settings_key
+from hule_viz.analysis.zwidth import (
+    MAP_CRITERIA,
+    LocalExecutor,
+    ZwidthSettings,
+    settings_for_session,
+    workers,
+)
+from hule_viz.analysis.zwidth.trial import snapshot_key
+from hule_viz.config import SessionConfig
 
 forkserver = pytest.mark.skipif(
     workers.start_method() != "forkserver", reason="no fork server on this platform"
@@ -27,21 +35,35 @@ def _snapshot_keys() -> list[str]:
 def test_the_start_method_follows_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(workers.START_METHOD_ENV, "spawn")
     assert workers.start_method() == "spawn"
-    monkeypatch.setenv(workers.START_METHOD_ENV, "")
-    assert workers.start_method() in ("forkserver", "spawn")
+    monkeypatch.delenv(workers.START_METHOD_ENV)
+    linux = sys.platform.startswith("linux")
+    assert workers.start_method() == ("forkserver" if linux else "spawn")
+
+
+def test_one_snapshot_serves_the_page_the_command_line_and_the_defaults() -> None:
+    """The approach to the wall depends on the trial's configuration, not on the search: the
+    page's map (its criterion alone, its session's configuration), ``hule-viz zwidth`` and the
+    defaults share the template's snapshot."""
+    default = snapshot_key(ZwidthSettings().resolved())
+    page = settings_for_session(SessionConfig().validate(), ZwidthSettings(criteria=MAP_CRITERIA))
+    cli = settings_for_session(SessionConfig().validate(), ZwidthSettings())
+    assert snapshot_key(page.resolved()) == snapshot_key(cli.resolved()) == default
+    other = SessionConfig().validate()
+    other.t_f = 2.0
+    assert snapshot_key(settings_for_session(other, ZwidthSettings()).resolved()) != default
 
 
 @forkserver
 def test_a_forked_worker_starts_warm() -> None:
     """The template approached the default trial's wall: a worker has its snapshot before it
-    has run anything (the page's and the paper grid's trials start at once)."""
+    has run anything (the paper grid's trials, and the page's on its default configuration)."""
     ex = LocalExecutor(2, batch=True)
     try:
         assert ex.pool is not None
         keys = ex.pool.submit(_snapshot_keys).result(timeout=120)
     finally:
         ex.close()
-    assert settings_key(ZwidthSettings().resolved()) in keys
+    assert snapshot_key(ZwidthSettings().resolved()) in keys
 
 
 def _worker_nice(ex: LocalExecutor) -> int:
@@ -60,6 +82,8 @@ def test_workers_run_at_the_priority_of_the_thread_that_makes_the_pool() -> None
     finally:
         ex.close()
     want = max(floor, os.getpriority(os.PRIO_PROCESS, 0)) + 3
+    if want > 19:  # pragma: no cover - a test run at nice 17 or more
+        pytest.skip("no lower priority left to ask for")
     out: dict[str, int] = {}
 
     def make() -> None:

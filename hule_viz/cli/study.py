@@ -13,7 +13,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from hule_viz.cli.zwidth import add_sweep_args, make_executor, start_workers_early
+from hule_viz.cli.zwidth import add_sweep_args, make_executor
 from hule_viz.jsonable import to_json
 
 __all__ = ["register"]
@@ -42,7 +42,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
         _emit(args, summary, f"{study.name}: {len(study.points)} points x "
               f"{len(study.elements)} elements: {study.points}")  # fmt: skip
         return 0
-    start_workers_early(args)
     executor = make_executor(args)
     total = len(study.points) * len(study.elements)
     bar = tqdm(total=total, desc=f"study {study.name}", unit="sweep",

@@ -20,7 +20,7 @@ from hule_viz.cli.common import add_session_args, flag_values, num, session_conf
 from hule_viz.errors import ParamError
 from hule_viz.jsonable import to_json
 
-__all__ = ["add_sweep_args", "make_executor", "register", "start_workers_early"]
+__all__ = ["add_sweep_args", "make_executor", "register"]
 
 _SWEPT = {"k_e": "--ke", "b_e": "--be", "m_d": "--md"}
 """Session flags the sweep sets itself."""
@@ -95,16 +95,6 @@ def add_sweep_args(p: argparse.ArgumentParser) -> None:
         help="cache folder read first and written (default: the user cache; a developer writes"
         " the bundled results with assets/zwidth/cache)",
     )  # fmt: skip
-
-
-def start_workers_early(args: argparse.Namespace) -> None:
-    """A local pool's workers are forked from a warm template process: start it first, so it
-    warms up while this process parses, validates and reads the cache
-    (:mod:`hule_viz.analysis.zwidth.workers`)."""
-    if args.executor == "local" and int(args.workers or 1) > 1:
-        from hule_viz.analysis.zwidth.workers import start_early
-
-        start_early()
 
 
 def make_executor(args: argparse.Namespace) -> Any:
@@ -184,7 +174,6 @@ def sweep_elements(args: argparse.Namespace, element: str) -> list[str]:
 
 def cli_zwidth(args: argparse.Namespace) -> int:
     """``hule-viz zwidth``: sweep, print (or ``--json``), write ``--out DIR``."""
-    start_workers_early(args)
     from hule_viz.analysis.zwidth import (
         ZwidthSettings,
         format_result,

@@ -124,7 +124,8 @@ class ServeApp:
         try:
             # the runtime first: in process mode it forks, best before any server thread exists
             self.runtime.start()
-            warm_sweep_workers()  # the Z-width tab's worker template, at a lowered priority
+            # the Z-width tab's worker template, at a lowered priority
+            warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
             self.server = self._viser()
             viewer_kw = {"jobs": self.jobs, **self.viewer_kw}
             self.viewer = LiveViewer(self.runtime, self.server, **viewer_kw)
@@ -149,6 +150,7 @@ class ServeApp:
             else SessionConfig().validate()
         )
         try:
+            warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
             self.server = self._viser()
             self.clients = ClientSessions(
                 self.server,
@@ -162,7 +164,6 @@ class ServeApp:
             )
             self._start_api(None)
             self.clients.start()
-            warm_sweep_workers()
         except BaseException:
             self.stop()
             raise

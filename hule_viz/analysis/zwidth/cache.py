@@ -45,15 +45,17 @@ log = logging.getLogger(__name__)
 
 CODE_MODULES = (
     "hule_viz.config", "hule_viz.plant_config", "hule_viz.params", "hule_viz.model",
-    "hule_viz.spatial", "hule_viz.trace", "hule_viz.session", "hule_viz.sim", "hule_viz.control",
-    "hule_viz.verdicts", "hule_viz.analysis.metrics",
+    "hule_viz.trace", "hule_viz.session", "hule_viz.sim", "hule_viz.control", "hule_viz.verdicts",
+    "hule_viz.analysis.metrics", "hule_viz.analysis.zwidth.trial",
+    "hule_viz.analysis.zwidth.batched",
 )  # fmt: skip
 """Modules (a package: every ``*.py`` file directly in it) whose source is part of the code
-hash: the simulation and its verdicts. Missing ones are skipped. Paddle sweeps add
-``hule_viz.analysis.paddle``. Left out on purpose: the lockstep engine (:mod:`hule_viz.batch`,
-equal to the serial path to the bit: ``tests/test_batch.py``), the sweep's own modules (a
-change in which k_e are tried bumps :data:`.settings.SEARCH_VERSION`) and modules without
-numbers in them (``tests/test_zwidth.py`` lists what a trial imports against this)."""
+hash: the simulation, its verdicts and the trial (its element, snapshot and result). Paddle
+sweeps add ``hule_viz.analysis.paddle``. Left out on purpose: the lockstep engine
+(:mod:`hule_viz.batch`, equal to the serial path to the bit: ``tests/test_batch.py``), the
+search (a change in which k_e are tried bumps :data:`.settings.SEARCH_VERSION`) and modules
+without numbers in them; ``tests/test_zwidth.py`` checks what a trial imports against this
+list, and that every name here is a module."""
 
 _CONTROLLER_MODULES = {
     "vdc": "vdc.py", "impedance": "impedance.py", "nabic": "nabic.py", "mfai": "mfai.py",

@@ -19,6 +19,7 @@ import dataclasses
 import functools
 import logging
 import os
+import sys
 import threading
 from typing import Any, Protocol
 
@@ -26,6 +27,7 @@ from .batched import TrialQueue, batch_job, on_done, run_trials
 from .settings import ZwidthSettings
 from .trial import TrialResult, precontact_session, run_trial, settings_key
 from .workers import context as workers_context
+from .workers import start_early
 
 __all__ = ["Executor", "LocalExecutor", "trial_job", "warm_job"]
 
@@ -48,11 +50,22 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
+def _thread_nice() -> int:
+    """Nice level of the calling thread (Linux: threads have their own; else the process's)."""
+    try:
+        who = threading.get_native_id() if sys.platform.startswith("linux") else 0
+        return int(os.getpriority(os.PRIO_PROCESS, who))
+    except (AttributeError, OSError):  # no getpriority (Windows)
+        return 0
+
+
 def _worker_init(nice: int = 0) -> None:
     logging.basicConfig(level=logging.WARNING)
-    current = os.getpriority(os.PRIO_PROCESS, 0)
-    if nice > current:
-        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    try:
+        if nice > os.getpriority(os.PRIO_PROCESS, 0):
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except (AttributeError, OSError):  # pragma: no cover - no priorities here
+        pass
 
 
 def trial_job(
@@ -108,12 +121,12 @@ class LocalExecutor:
         self.pool: cf.ProcessPoolExecutor | None = None
         self._warmed: str | None = None  # settings key of the last :meth:`prepare`
         if self.workers > 1:
-            # the workers run at the priority of the thread that makes the pool (the page's
-            # sweep thread lowers its own), whoever forks them (docs/zwidth.md, "Speed")
-            nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+            # the workers run no higher than the thread that makes the pool (the page's sweep
+            # thread lowers its own) nor than the template they are forked from (docs/zwidth.md)
+            start_early()
             self.pool = cf.ProcessPoolExecutor(
                 self.workers, mp_context=workers_context(), initializer=_worker_init,
-                initargs=(nice,),
+                initargs=(_thread_nice(),),
             )  # fmt: skip
 
     def prepare(self, s: ZwidthSettings) -> None:

@@ -45,6 +45,7 @@ __all__ = [
     "session_config",
     "settings_key",
     "share_robot",
+    "snapshot_key",
     "trial_result",
     "trial_session",
 ]
@@ -83,12 +84,21 @@ class TrialResult:
 
 
 _SNAPSHOTS: dict[str, tuple[Any, dict[str, Any]]] = {}
-"""Per-process cache: settings key -> (pre-contact Session, info)."""
+"""Per-process cache: :func:`snapshot_key` -> (pre-contact Session, info)."""
 
 
 def settings_key(s: ZwidthSettings) -> str:
-    """SHA-256 of the settings (the per-process snapshot cache's key)."""
+    """SHA-256 of the settings (a batch's group; a pool's last prepared settings)."""
     return hashlib.sha256(json.dumps(dataclasses.asdict(s), sort_keys=True).encode()).hexdigest()
+
+
+def snapshot_key(s: ZwidthSettings, margin: float = 5e-4) -> str:
+    """SHA-256 of what the approach to the wall depends on: the trial's configuration
+    (:func:`session_config`) and the margin [m], not the search's settings (criteria, bisection
+    resolution, start). A page's map, ``hule-viz zwidth`` and a sweep of the defaults then share
+    one snapshot for one configuration (the workers' template makes the default one)."""
+    cfg = session_config(s).to_dict()
+    return hashlib.sha256(json.dumps([cfg, margin], sort_keys=True).encode()).hexdigest()
 
 
 PER_TRIAL = ("k_e", "element", "b_e", "m_d", "tdpa_alpha_max", "z_e")
@@ -143,7 +153,7 @@ def precontact_session(s: ZwidthSettings, margin: float = 5e-4) -> tuple[Any, di
     above -``margin`` [m]. Returns (session, info) with info: t_snapshot [s], wall_time_s, and
     ``contact_free`` (no sample had touched the wall; if False, trials must run in full).
     """
-    key = settings_key(s)
+    key = snapshot_key(s, margin)
     hit = _SNAPSHOTS.get(key)
     if hit is not None:
         return hit

@@ -12,10 +12,10 @@ fraction done (after every trial), the curve fills in as each value's search end
 button stops the sweep between trials, and the result lands in the Z-width cache (a second press
 on the same settings is answered from it at once). The worker processes are forked from a
 template process that the server starts at launch (:func:`warm_sweep_workers`; its modules and
-compiled kernels loaded, the default trial's approach to the wall done), so even the first
-computation's workers start at once; they are kept between computations (the last settings'
-approach to the wall done too: ``python benchmarks/zwidth.py --map EL --warm``), and stopped
-after :data:`IDLE_S` without a computation, and when the page closes.
+compiled kernels loaded, the default configuration's approach to the wall done), so even the
+first computation's workers start without imports; they are kept between computations (the
+last settings' approach to the wall done too: ``python benchmarks/zwidth.py --map EL --warm``),
+and stopped after :data:`IDLE_S` without a computation, and when the page closes.
 """
 
 from __future__ import annotations
@@ -66,18 +66,14 @@ IDLE_S = 600.0
 Curve = list[tuple[float, float]]
 
 
-def warm_sweep_workers() -> threading.Thread:
+def warm_sweep_workers(workers: int = 2) -> None:
     """Start the template the tab's workers are forked from (:func:`start_early`) at
-    :data:`SWEEP_NICE`: it warms up beside the live loop at a lowered priority, and every sweep
-    of the server runs at that level or lower (a worker's is never above the template's)."""
-
-    def run() -> None:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SWEEP_NICE)
-        start_early()
-
-    t = threading.Thread(target=run, name="zwidth-template", daemon=True)
-    t.start()
-    return t
+    :data:`SWEEP_NICE`, unless the sweeps run in-process (``workers`` <= 1): it warms up beside
+    the live loop at a lowered priority, and every sweep of the server runs at that level or
+    lower. From the main thread, before the server's threads (it sets the template's
+    environment)."""
+    if workers > 1:
+        start_early(nice=SWEEP_NICE)
 
 
 def _cache_dirs() -> list[Path]:
