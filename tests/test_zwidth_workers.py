@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import functools
 import os
+import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -114,3 +116,41 @@ def test_the_template_stays_single_threaded() -> None:
     with open(f"/proc/{pid}/status") as f:
         threads = next(int(line.split()[1]) for line in f if line.startswith("Threads:"))
     assert threads == 1
+
+
+SCRIPT = """
+import sys
+import hule_viz
+from hule_viz.analysis.zwidth import LocalExecutor
+
+
+def where():
+    return sys.modules["hule_viz"].__file__
+
+
+if __name__ == "__main__":
+    ex = LocalExecutor(2, batch=True)
+    try:
+        print(hule_viz.__file__)
+        print(ex.pool.submit(where).result(timeout=120))
+    finally:
+        ex.close()
+"""
+
+
+@forkserver
+def test_the_template_runs_this_programs_code_whatever_the_directory(tmp_path: Path) -> None:
+    """Run from a folder that holds another ``hule_viz`` (an old checkout), the workers must
+    still run this program's code: the template must not put the current folder on its path."""
+    other = tmp_path / "elsewhere" / "hule_viz"
+    other.mkdir(parents=True)
+    (other / "__init__.py").write_text("OTHER = True\n")
+    script = tmp_path / "script" / "run.py"
+    script.parent.mkdir()
+    script.write_text(SCRIPT)
+    out = subprocess.run(
+        [sys.executable, str(script)], cwd=other.parent, capture_output=True, text=True,
+        timeout=300, check=True,
+    )  # fmt: skip
+    mine, theirs = out.stdout.split()
+    assert theirs == mine and "elsewhere" not in theirs
