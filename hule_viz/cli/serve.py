@@ -113,6 +113,7 @@ def cli_api(args: argparse.Namespace) -> int:
     """``hule-viz api``: serve the HTTP API alone (headless sessions only) until interrupted."""
     import uvicorn
 
+    from hule_viz.analysis.zwidth.workers import start_early
     from hule_viz.server.api import create_app
 
     app = create_app(
@@ -124,5 +125,6 @@ def cli_api(args: argparse.Namespace) -> int:
         print(json.dumps(info), flush=True)
     else:
         print(f"hule-viz API on {url} (docs at {url}/docs); Ctrl-C stops", flush=True)
+    start_early()  # the Z-width sweeps' worker template, from this (main) thread
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0
