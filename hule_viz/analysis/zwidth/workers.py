@@ -81,14 +81,25 @@ def context() -> multiprocessing.context.BaseContext:
         return _ctx
 
 
+def _on_default_path(folder: str) -> bool:
+    """Is ``folder`` one of the site-packages a fresh interpreter searches? (Put on
+    ``PYTHONPATH`` it would come before the standard library.)"""
+    import site
+
+    dirs = [*site.getsitepackages(), site.getusersitepackages()]
+    return any(os.path.realpath(d) == os.path.realpath(folder) for d in dirs)
+
+
 @contextmanager
 def _template_env(nice: int) -> Iterator[None]:
     """The environment the template starts with (restored after): this program's package root
-    first on the path, not the current directory; one BLAS thread; its nice level."""
+    first on the path (unless installed), not the current directory; one BLAS thread; its nice
+    level."""
     root = str(Path(__file__).resolve().parents[3])
     old = {k: os.environ.get(k) for k in ("PYTHONPATH", "PYTHONSAFEPATH", NICE_ENV, *_THREAD_VARS)}
-    path = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = root if not path else os.pathsep.join([root, path])
+    if not _on_default_path(root):  # a source tree; an installed package is found anyway
+        path = os.environ.get("PYTHONPATH")
+        os.environ["PYTHONPATH"] = root if not path else os.pathsep.join([root, path])
     os.environ["PYTHONSAFEPATH"] = "1"
     os.environ[NICE_ENV] = str(int(nice))
     for var in _THREAD_VARS:
