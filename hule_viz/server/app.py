@@ -111,7 +111,6 @@ class ServeApp:
         from hule_viz.config import SessionConfig
         from hule_viz.server.runtime import LiveRuntime
         from hule_viz.server.viewer import LiveViewer
-        from hule_viz.server.viewer.zwidth_panel import warm_sweep_workers
         from hule_viz.session import Session
 
         session = self._session
@@ -124,8 +123,7 @@ class ServeApp:
         try:
             # the runtime first: in process mode it forks, best before any server thread exists
             self.runtime.start()
-            # the Z-width tab's worker template, at a lowered priority
-            warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
+            self._warm_sweep_workers()
             self.server = self._viser()
             viewer_kw = {"jobs": self.jobs, **self.viewer_kw}
             self.viewer = LiveViewer(self.runtime, self.server, **viewer_kw)
@@ -141,7 +139,6 @@ class ServeApp:
         """Per-client mode: no shared session; a sandbox per browser, listed by the API."""
         from hule_viz.config import SessionConfig
         from hule_viz.server.clients import ClientSessions
-        from hule_viz.server.viewer.zwidth_panel import warm_sweep_workers
         from hule_viz.session import Session
 
         cfg = (
@@ -150,7 +147,7 @@ class ServeApp:
             else SessionConfig().validate()
         )
         try:
-            warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
+            self._warm_sweep_workers()
             self.server = self._viser()
             self.clients = ClientSessions(
                 self.server,
@@ -170,6 +167,12 @@ class ServeApp:
         log.info("per-client page at %s (at most %d), API at %s", self.url, self.max_clients,
                  self.api_url)  # fmt: skip
         return self
+
+    def _warm_sweep_workers(self) -> None:
+        """The Z-width tab's worker template, at a lowered priority, from this (main) thread."""
+        from hule_viz.server.viewer.zwidth_panel import warm_sweep_workers
+
+        warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
 
     def _viser(self) -> Any:
         import viser

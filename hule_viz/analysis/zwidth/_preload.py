@@ -11,20 +11,14 @@ loads what it needs), so it is logged, never raised: the fork server must come u
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
 
+from .workers import NICE_ENV, lower_priority
+
 log = logging.getLogger(__name__)
-
-
-def _lower_priority() -> None:
-    try:
-        nice = int(os.environ.get("HULE_VIZ_TEMPLATE_NICE", "0"))
-        if nice > os.getpriority(os.PRIO_PROCESS, 0):
-            os.setpriority(os.PRIO_PROCESS, 0, nice)
-    except (ValueError, OSError):  # pragma: no cover - the template runs at its own level
-        pass
 
 
 def _warm() -> None:
@@ -35,7 +29,8 @@ def _warm() -> None:
 
 
 signal.signal(signal.SIGINT, signal.SIG_IGN)
-_lower_priority()
+with contextlib.suppress(ValueError):  # set by .workers; anything else: its own level
+    lower_priority(int(os.environ.get(NICE_ENV, "0")))
 try:
     _warm()
 except Exception:  # pragma: no cover - diagnosed by the log, the workers start cold instead

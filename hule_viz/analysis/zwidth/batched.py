@@ -76,10 +76,7 @@ def batch_job(
     sd: dict[str, Any], specs: list[Spec], threads: int = 1, mode: str = "auto"
 ) -> list[TrialResult]:
     """:func:`run_trials` from plain data (picklable for a worker process or a cluster node)."""
-    sd = dict(sd)
-    if isinstance(sd.get("criteria"), list):
-        sd["criteria"] = tuple(sd["criteria"])
-    return run_trials(ZwidthSettings(**sd), specs, threads, mode)
+    return run_trials(ZwidthSettings.from_data(sd), specs, threads, mode)
 
 
 class TrialQueue:

@@ -27,7 +27,7 @@ from .batched import TrialQueue, batch_job, on_done, run_trials
 from .settings import ZwidthSettings
 from .trial import TrialResult, precontact_session, run_trial, settings_key
 from .workers import context as workers_context
-from .workers import start_early
+from .workers import lower_priority, start_early
 
 __all__ = ["Executor", "LocalExecutor", "trial_job", "warm_job"]
 
@@ -61,31 +61,21 @@ def _thread_nice() -> int:
 
 def _worker_init(nice: int = 0) -> None:
     logging.basicConfig(level=logging.WARNING)
-    try:
-        if nice > os.getpriority(os.PRIO_PROCESS, 0):
-            os.setpriority(os.PRIO_PROCESS, 0, nice)
-    except (AttributeError, OSError):  # pragma: no cover - no priorities here
-        pass
+    lower_priority(nice)
 
 
 def trial_job(
     sd: dict[str, Any], element: str, value: float, k_e: float, need: frozenset[str]
 ) -> TrialResult:
     """One trial from plain data (picklable for any worker process or cluster node)."""
-    sd = dict(sd)
-    if isinstance(sd.get("criteria"), list):
-        sd["criteria"] = tuple(sd["criteria"])
-    return run_trial(ZwidthSettings(**sd), element, value, k_e, need)
+    return run_trial(ZwidthSettings.from_data(sd), element, value, k_e, need)
 
 
 def warm_job(sd: dict[str, Any]) -> None:
     """A worker's start on settings ``sd`` (plain data): the imports, the compiled kernels and
     the pre-contact snapshot (:func:`.trial.precontact_session`, kept by the process), which
     the worker's first trial pays otherwise."""
-    sd = dict(sd)
-    if isinstance(sd.get("criteria"), list):
-        sd["criteria"] = tuple(sd["criteria"])
-    s = ZwidthSettings(**sd)
+    s = ZwidthSettings.from_data(sd)
     if s.model == "hule7" and s.snapshot:
         precontact_session(s)
 

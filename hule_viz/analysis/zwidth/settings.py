@@ -100,6 +100,15 @@ class ZwidthSettings:
     (model, controller, t_f, eps), the scenario is the wall, and the wall's k_e, element and
     element values are set per trial (:func:`.trial.session_config`)."""
 
+    @classmethod
+    def from_data(cls, sd: dict[str, Any]) -> ZwidthSettings:
+        """The settings of their plain data (``dataclasses.asdict``, sent to a worker process
+        or a cluster node; JSON turns the ``criteria`` tuple into a list)."""
+        sd = dict(sd)
+        if isinstance(sd.get("criteria"), list):
+            sd["criteria"] = tuple(sd["criteria"])
+        return cls(**sd)
+
     def resolved(self) -> ZwidthSettings:
         """Defaults filled in (controller, eps_fraction)."""
         ctrl = self.controller or default_controller(self.model)

@@ -34,6 +34,7 @@ __all__ = [
     "NICE_ENV",
     "START_METHOD_ENV",
     "context",
+    "lower_priority",
     "start_early",
     "start_method",
     "wait_ready",
@@ -52,6 +53,16 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _lock = threading.Lock()
 _ctx: multiprocessing.context.BaseContext | None = None
 _started = False
+
+
+def lower_priority(nice: int) -> None:
+    """Lower this process's priority to nice level ``nice`` if it runs higher (never raise it:
+    that needs privileges); nothing where there are no priorities."""
+    try:
+        if nice > os.getpriority(os.PRIO_PROCESS, 0):
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except (AttributeError, OSError):  # pragma: no cover - no priorities here (Windows)
+        pass
 
 
 def start_method() -> str:

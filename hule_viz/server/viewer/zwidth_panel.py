@@ -135,7 +135,7 @@ def live_config(runtime: LiveRuntime) -> SessionConfig:
 
 
 def _lower_priority() -> None:
-    """Nice the calling thread (Linux: per thread; processes it starts inherit it)."""
+    """Nice the calling thread (Linux: per thread; a pool it makes gives it to its workers)."""
     try:
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SWEEP_NICE)
     except (OSError, AttributeError):
