@@ -46,7 +46,7 @@ FIXED: dict[str, Any] = {
     name: PLANT_PROFILES["able"].get(name, getattr(PlantConfig(), name))
     for name in (
         "compliant_joints", "k_cuff", "c_cuff", "fs_cutoff_hz", "fs_delay", "fs_noise",
-        "accel_estimator", "accel_noise", "accel_bias", "v_stribeck",
+        "accel_estimator", "accel_noise", "accel_bias", "v_stribeck", "z_presliding",
     )
 }  # fmt: skip
 """Values not swept (each inside its published range, docs/device.md)."""

@@ -18,7 +18,7 @@ Reruns every result of docs/judged.md through the public command line and prints
 
 Usage::
 
-    python benchmarks/judge.py                      # everything (~35 min, loaded 2 cores)
+    python benchmarks/judge.py                      # everything (~12 min on 2 cores)
     python benchmarks/judge.py fig4bc table1        # some sections
     python benchmarks/judge.py --reuse              # print the tables from the last outputs
 
@@ -567,7 +567,7 @@ def one_factor(work: Path, reuse: bool, no_cache: bool) -> list[dict]:
             b0, b20, m1, m2 = vals
             if min(m1, m2) > b20 * 1.05 and max(m1, m2) > b0 * 1.05:
                 v = "yes"
-            elif abs(min(m1, m2) / b20 - 1) <= 0.05 and abs(max(m1, m2) / b0 - 1) <= 0.05:
+            elif _close(min(m1, m2), b20) and _close(max(m1, m2), b0):
                 v = "tie"
             else:
                 v = "no"
@@ -579,6 +579,11 @@ def one_factor(work: Path, reuse: bool, no_cache: bool) -> list[dict]:
         " the bare wall b_e = 0, each by more than the search's 5 % resolution; 'tie': within it)"
     )
     return rows
+
+
+def _close(a: float, b: float) -> bool:
+    """Within the search's 5 % resolution of each other (two zeros are equal)."""
+    return abs(a - b) <= 0.05 * max(abs(a), abs(b))
 
 
 def _plot_one_factor(by_point: dict, cols: list, path: Path) -> None:

@@ -23,7 +23,8 @@ machines compare where raw microseconds do not.
 
 Targets (issue 3): VDC >= 5x real time (median <= 200 us), aim 20x (<= 50 us);
 plant + impedance >= 10x (<= 100 us). The able plant (extra rotor, cuff and current-loop states,
-dry-friction constraints): at most 1.5x the ideal plant's step, printed as "able / ideal".
+LuGre friction in MuJoCo's passive-force callback): at most 1.5x the ideal plant's step,
+printed as "able / ideal".
 The configurations are timed interleaved, in rounds, so that a load change on a shared machine
 hits all of them alike; the 1-minute load average is printed before and after (at 1 or more on
 this 2-core machine another process competes and the ratios are not reliable).

@@ -126,17 +126,27 @@ class PlantConfig:
     )  # fmt: skip
     f_coulomb: float = _f(
         0.0, "-", 0.0, 0.2,
-        "Coulomb friction of each joint as a fraction of its torque limit (MuJoCo frictionloss "
-        "on the motor side). Published 0.5-11 %: 2.3 % on a quasi-direct-drive hip "
+        "Coulomb friction of each joint as a fraction of its torque limit (LuGre model on "
+        "the motor side, docs/device.md). Published 0.5-11 %: 2.3 % on a quasi-direct-drive hip "
         "exoskeleton (Yu et al. 2020), 11 % on a geared knee orthosis (docs/device.md).",
     )  # fmt: skip
     f_stiction: float = _f(
         0.0, "-", 0.0, 0.3,
         "Breakaway (static) friction as a fraction of the torque limit; 0 or <= f_coulomb = "
-        "no stiction. Stribeck level f_c + (f_s - f_c) exp(-(v/v_s)^2), set each period.",
+        "no stiction. Stribeck level f_c + (f_s - f_c) exp(-(v/v_s)^2) of the LuGre model.",
     )  # fmt: skip
     v_stribeck: float = _f(
-        0.05, "rad/s", 1e-4, 10.0, "Stribeck velocity v_s of the stiction term.",
+        0.05, "rad/s", 1e-4, 10.0,
+        "Stribeck velocity v_s of the stiction term (also where the LuGre bristle damping "
+        "fades, Olsson et al. 1998).",
+    )  # fmt: skip
+    z_presliding: float = _f(
+        1e-5, "rad", 1e-8, 1e-3,
+        "LuGre presliding displacement z_ba = f_s / sigma0: how far the bristles deflect "
+        "before the joint breaks away ([m] on a slide joint). Of the order of 1e-5 "
+        "(Canudas de Wit et al., IEEE TAC 1995: sigma0 = 1e5 N/m at F_s = 1.5 N, 15 um; "
+        "docs/device.md); below one encoder count (4.8e-5 rad at 17 bits). sigma0 is capped "
+        "where the physics step could not integrate the bristle mode (docs/device.md).",
     )  # fmt: skip
     friction_comp: float = _f(
         0.0, "-", 0.0, 1.0,
@@ -263,10 +273,11 @@ PLANT_PROFILES: dict[str, dict[str, Any]] = {
     "able": {
         "delay": 2,
         "tau_a": 1e-4,
-        "k_j": 3000.0,
+        "k_j": 5000.0,
         "c_j": 3.0,
         "compliant_joints": 4,
         "f_coulomb": 0.01,
+        "z_presliding": 1e-5,
         "k_cuff": 3000.0,
         "c_cuff": 10.0,
         "fs_cutoff_hz": 200.0,

@@ -205,7 +205,8 @@ def test_able_plant_batched_equals_serial(mode: str) -> None:
         s.run()
     batched = [_fresh(1000.0, 0.3, plant="able", over=over), _fresh(2000.0, 0.3, plant="able")]
     p, w = batched[0].plant, batched[0].wall
-    assert p._stiction and p.cfg.fs_noise > 0.0 and p.cfg.delay > 0 and not p.cfg.rigid
+    assert p.cfg.f_stiction > p.cfg.f_coulomb and p.cfg.fs_noise > 0.0
+    assert p.cfg.delay > 0 and not p.cfg.rigid
     assert w.estimator == "accelerometer" and w.plant.accel_noise > 0.0
     # threads mode: the kernel's trials on two numba threads, the same numbers
     outcomes = run_sessions(batched, threads=2, kernel_threads=1 if mode == "fused" else 2,
@@ -214,7 +215,8 @@ def test_able_plant_batched_equals_serial(mode: str) -> None:
     for a, b in zip(serial, batched, strict=True):
         assert len(a.trace) == len(b.trace) == 300
         assert np.array_equal(a.trace.table(), b.trace.table())
-        assert np.array_equal(a.plant.m.dof_frictionloss, b.plant.m.dof_frictionloss)
+        assert np.array_equal(a.plant.d.userdata, b.plant.d.userdata)  # the LuGre bristles
+        assert np.any(a.plant.d.userdata[-7:] != 0.0)
         assert a.plant._fs_k == b.plant._fs_k > 0
         assert np.array_equal(a.plant._fs_noise, b.plant._fs_noise)
         assert np.array_equal(a.plant._acc, b.plant._acc)

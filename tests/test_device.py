@@ -12,6 +12,7 @@ from hule_viz.config import EnvConfig, SessionConfig
 from hule_viz.model import load_model
 from hule_viz.plant_config import PlantConfig, make_plant_config
 from hule_viz.session import Session
+from hule_viz.sim import friction
 from hule_viz.sim.environment import VirtualWall, kalman_gains
 from hule_viz.sim.plant import Plant
 
@@ -54,9 +55,12 @@ def test_able_plant_has_rotors_lag_cuffs_and_friction() -> None:
     # the armature moved from the compliant links to their rotors
     assert np.all(p.m.dof_armature[p.device.link_vadr[rotors]] == 0.0)
     np.testing.assert_allclose(p.m.dof_armature[p.device.motor_vadr], robot.armature)
-    level = p.m.dof_frictionloss[p.device.motor_vadr] / robot.tau_max
-    assert np.all(level >= cfg.f_coulomb - 1e-12)
-    assert np.all(level <= max(cfg.f_coulomb, cfg.f_stiction) + 1e-12)
+    # friction is LuGre, computed in MuJoCo's step: no dry-friction constraint rows
+    np.testing.assert_array_equal(p.m.dof_frictionloss, 0.0)
+    assert p.m.nuserdata == friction.size(robot.n)
+    f_s = max(cfg.f_coulomb, cfg.f_stiction) * np.asarray(robot.tau_max)
+    np.testing.assert_allclose(p.device.sigma0, f_s / cfg.z_presliding)  # not capped here
+    np.testing.assert_allclose(p.device.f_coulomb, cfg.f_coulomb * np.asarray(robot.tau_max))
     assert p.m.nv == robot.mj_model.nv + cfg.compliant_joints + 6  # rotors + 2 cuffs x 3
 
 
@@ -79,6 +83,66 @@ def test_coulomb_friction_holds_then_slides() -> None:
     slid = paddle_plant(f_coulomb=f_c / 1000.0)
     push(slid, 2.0 * f_c, 0.1)
     assert velocity(slid) == pytest.approx((2.0 * f_c - f_c) / 0.2 * 0.1, rel=2e-2)
+
+
+def test_a_held_joint_stays_within_a_few_presliding_displacements() -> None:
+    """LuGre at rest: under a push of 0.8 f_c the bristles settle at z = 0.8 f_c / sigma0 =
+    0.8 z_ba; the paddle moves that plus the model's presliding micro-slip (dz/dt < v while z
+    nears g / sigma0), a few z_ba, and then stays. 2 f_c breaks it away."""
+    f_c, z_ba = 0.5, 2e-6
+    p = paddle_plant(f_coulomb=f_c / 1000.0, z_presliding=z_ba)
+    x0 = float(p.d.qpos[0])
+    push(p, 0.8 * f_c, 0.1)
+    x1 = float(p.d.qpos[0])
+    assert float(p.d.userdata[-1]) == pytest.approx(0.8 * z_ba, rel=1e-6)
+    assert 0.8 * z_ba < x1 - x0 < 3.0 * z_ba
+    push(p, 0.8 * f_c, 0.1)
+    assert abs(float(p.d.qpos[0]) - x1) < 1e-3 * z_ba  # no creep under a constant push
+    push(p, 2.0 * f_c, 0.05)
+    assert float(p.d.qpos[0]) - x0 > 100 * z_ba
+
+
+def test_the_bristle_state_travels_with_a_copy_and_an_extra_forward_changes_nothing() -> None:
+    """z lives in the data (a copy carries it); the callback advances it once per new time, so
+    an ``mj_forward`` between two steps (a viewer's, an API query's) leaves the run as it is."""
+    import copy
+
+    p = paddle_plant(f_coulomb=0.5 / 1000.0)
+    push(p, 0.3, 0.05)
+    q = copy.deepcopy(p)
+    mujoco.mj_forward(p.m, p.d)
+    z = p.d.userdata.copy()
+    mujoco.mj_forward(p.m, p.d)  # no time has passed since: the bristles do not move
+    np.testing.assert_array_equal(p.d.userdata, z)
+    push(p, 0.8, 0.05)
+    push(q, 0.8, 0.05)
+    np.testing.assert_array_equal(p.d.qpos, q.d.qpos)
+    np.testing.assert_array_equal(p.d.userdata, q.d.userdata)
+
+
+def test_the_friction_callback_leaves_other_models_alone() -> None:
+    """MuJoCo's passive callback is process-wide: data without the magic number is untouched."""
+    paddle_plant(f_coulomb=0.01)  # installs the callback
+    assert mujoco.get_mjcb_passive() is not None
+    xml = (
+        "<mujoco><size nuserdata='60'/><worldbody><body><joint type='slide' damping='1'/>"
+        "<geom size='.1' mass='1'/></body></worldbody></mujoco>"
+    )
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    d.userdata[:] = 1.0
+    d.qvel[0] = 1.0
+    mujoco.mj_forward(m, d)
+    assert d.qfrc_passive[0] == -1.0  # the joint damping alone
+    np.testing.assert_array_equal(d.userdata, 1.0)
+
+
+def test_bristle_stiffness_is_capped_where_the_physics_step_could_not_integrate_it() -> None:
+    h = 1e-4
+    s0, s1 = friction.bristle_gains(np.array([0.1, 100.0]), np.array([0.01, 0.01]), 1e-5, h)
+    assert s0[0] == pytest.approx(0.1 / 1e-5)  # below the cap: f_s / z_ba
+    assert s0[1] == pytest.approx(0.01 * (0.5 / h) ** 2)  # capped: omega_0 h = 0.5
+    np.testing.assert_allclose(s1, 2.0 * np.sqrt(s0 * 0.01))
 
 
 def test_stiction_needs_the_breakaway_force_then_drops_to_coulomb() -> None:
@@ -209,3 +273,34 @@ def test_a_very_stiff_transmission_is_the_rigid_plant() -> None:
     soft = ee_after(PlantConfig(k_j=3000.0, c_j=2.0))
     assert np.abs(stiff - rigid).max() < 2e-4
     assert np.abs(soft - rigid).max() > 5 * np.abs(stiff - rigid).max()
+
+
+_FALLBACK_RUN = """
+import numpy as np
+from hule_viz.model import load_model
+from hule_viz.plant_config import PlantConfig
+from hule_viz.sim.plant import Plant
+p = Plant(load_model("paddle"), PlantConfig(counts_per_rev=0, f_coulomb=0.0005))
+for _ in range(50):
+    p.sample()
+    p.advance(np.array([0.3]))
+print(repr(float(p.d.userdata[-1])), repr(float(p.d.qvel[0])))
+"""
+
+
+def test_the_python_friction_callback_equals_the_compiled_one() -> None:
+    """Without numba's JIT the callback runs in Python (slow): the same numbers to the bit."""
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for jit in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": jit}
+        run = subprocess.run(
+            [sys.executable, "-c", _FALLBACK_RUN], env=env, capture_output=True, text=True,
+            timeout=300, check=True,
+        )  # fmt: skip
+        out[jit] = run.stdout.split()
+    assert out["0"] == out["1"]
+    assert float(out["0"][0]) > 0.0  # the bristles hold the push

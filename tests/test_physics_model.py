@@ -138,7 +138,7 @@ def test_the_physics_model_has_every_number_of_the_full_one(
     assert len(compared) > 300  # bodies, joints, dofs, actuators, tendons, sites, opt, stat...
     differ = [k for k in compared if not _equal(a[k], b[k])]
     assert differ == []
-    # the derived constants the dry-friction constraints' regularization depends on
+    # the derived constants a constraint's regularization (the joint limits') depends on
     for k in ("dof_invweight0", "body_invweight0", "stat.meaninertia", "dof_M0", "body_mass"):
         assert k in compared
     for obj in NAMED:

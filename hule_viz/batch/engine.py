@@ -59,7 +59,6 @@ from hule_viz.batch.support import unsupported_reason
 from hule_viz.control._kernels import nal_taylor_step
 from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.control.regressor import G0
-from hule_viz.sim._kernels import stribeck_levels
 from hule_viz.sim.plant import Divergence
 
 __all__ = ["BatchOutcome", "append_rows", "run_sessions"]
@@ -220,8 +219,6 @@ class _Lockstep(FusedLoop):
         self.kernel: Any = pk.period
         self.guard = np.array([bool(s.plant._limit_guard) for s in sessions])
         self.any_guard = bool(self.guard.any())
-        self.stiction = np.array([bool(s.plant._stiction) for s in sessions])
-        self.any_stiction = bool(self.stiction.any())
         self.accel = np.array([bool(s.plant._accel) for s in sessions])
         self.any_accel = bool(self.accel.any())
         self.acc_rng_state: dict[int, Any] = {}
@@ -251,13 +248,6 @@ class _Lockstep(FusedLoop):
                 for i in active:
                     self._flush(int(i))
             self._guard_limits(active)
-            if self.any_stiction:
-                sticky = active[self.stiction[active]]
-                for i in sticky:
-                    p = self.sessions[int(i)].plant
-                    stribeck_levels(self.qvel[i], p._motor_vadr, p._f_c, p._f_s,
-                                    p.cfg.v_stribeck, p._frictionloss)  # fmt: skip
-                self._stale(sticky)
             if active.size:
                 failed = self._physics(active)
                 if failed.size:

@@ -44,7 +44,6 @@ import numpy as np
 
 from hule_viz.batch import _period as pk
 from hule_viz.batch._period import READY, period
-from hule_viz.sim._kernels import stribeck_levels
 
 log = logging.getLogger(__name__)
 
@@ -196,15 +195,15 @@ if _NUMBA:
         return sig, codegen
 
     @njit(cache=True, fastmath=False, nogil=True)
-    def physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
-                qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee):  # type: ignore[no-untyped-def]  # fmt: skip
+    def physics(ids, fn, addr, dims, substeps, accel, qpos, qvel, ctrl, site_xpos, site_xmat,
+                warn, time, x_h, ee):  # type: ignore[no-untyped-def]  # fmt: skip
         """One period of physics for trials ``ids``: ``Plant.advance`` after the ZOH.
 
         fn: (mj_step, mj_kinematics, mj_getState) addresses; addr[i]: trial i's model, data,
-        qpos, qvel, ctrl, site_xpos, site_xmat, warning (lastinfo, number) pairs,
-        dof_frictionloss and ``time[i]`` addresses; dims: (nq, nv, nu, nsite, nwarning).
-        Writes ``ctrl[i]`` into the data, sets the Stribeck friction levels (``sticky[i]``,
-        :func:`hule_viz.sim._kernels.stribeck_levels`), steps, reads the handle position h
+        qpos, qvel, ctrl, site_xpos, site_xmat, warning (lastinfo, number) pairs and
+        ``time[i]`` addresses; dims: (nq, nv, nu, nsite, nwarning). Writes ``ctrl[i]`` into the
+        data, steps (the friction is inside MuJoCo's step: :mod:`hule_viz.sim.friction`), reads
+        the handle position h
         before the end (``accel[i]``), computes the positions, and copies the state the
         kernel reads back into the stacked arrays.
         """
@@ -215,9 +214,6 @@ if _NUMBA:
             d_ctrl = carray(_f64(a[4]), (nu,))
             for k in range(nu):
                 d_ctrl[k] = ctrl[i, k]
-            if sticky[i]:
-                stribeck_levels(carray(_f64(a[3]), (nv,)), motor_vadr[i], f_c[i], f_s[i],
-                                v_s[i], carray(_f64(a[8]), (nv,)))  # fmt: skip
             for _ in range(substeps):
                 _call_md(fn[0], a[0], a[1])
             sx = carray(_f64(a[5]), (nsite, 3))
@@ -240,12 +236,12 @@ if _NUMBA:
             w = carray(_i32(a[7]), (nwarn, 2))
             for k in range(nwarn):
                 warn[i, k] = w[k, 1]
-            _call_state(fn[2], a[0], a[1], a[9], 1)  # mjSTATE_TIME into time[i]
+            _call_state(fn[2], a[0], a[1], a[8], 1)  # mjSTATE_TIME into time[i]
 
     @njit(cache=True, fastmath=False, nogil=True)
     def periods(  # type: ignore[no-untyped-def]
         budget, flags, ids, stepped, t_tab, p0, gidx, g_first, fn, addr, dims, substeps, accel,
-        sticky, motor_vadr, f_c, f_s, v_s, guard, limits_on, r_mode, r_x, r_R, r_xd, r_q, r_qd,
+        guard, limits_on, r_mode, r_x, r_R, r_xd, r_q, r_qd,
         qpos, qvel, ctrl, site_xpos, site_xmat, warn, time,
         qadr, vadr, act, lim_qadr, ee, hand, res, tau_max, lim_lo, lim_hi, pp,
         ring, q_prev, qd_f, tau_app, fs_state, fs_ring, fs_noise,
@@ -273,8 +269,7 @@ if _NUMBA:
         # the arguments without their owners (the caller holds them): no atomic reference
         # counts for the views and calls of the kernel pass and the physics
         ids, fn, addr, dims = _borrow(ids), _borrow(fn), _borrow(addr), _borrow(dims)
-        accel, sticky, motor_vadr = _borrow(accel), _borrow(sticky), _borrow(motor_vadr)
-        f_c, f_s, v_s, guard = _borrow(f_c), _borrow(f_s), _borrow(v_s), _borrow(guard)
+        accel, guard = _borrow(accel), _borrow(guard)
         limits_on, qpos, qvel = _borrow(limits_on), _borrow(qpos), _borrow(qvel)
         ctrl, site_xpos, site_xmat = _borrow(ctrl), _borrow(site_xpos), _borrow(site_xmat)
         warn, time, qadr, vadr = _borrow(warn), _borrow(time), _borrow(qadr), _borrow(vadr)
@@ -297,8 +292,8 @@ if _NUMBA:
         s_B_out, s_a_out, tau_out = _borrow(s_B_out), _borrow(s_a_out), _borrow(tau_out)
         pend, pend_R, rows = _borrow(pend), _borrow(pend_R), _borrow(rows)
         if flags & PENDING:
-            physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
-                    qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee)  # fmt: skip
+            physics(ids, fn, addr, dims, substeps, accel, qpos, qvel, ctrl, site_xpos,
+                    site_xmat, warn, time, x_h, ee)  # fmt: skip
         for step in range(budget):
             p = p0 + step
             if step == 0 and flags & 2:
@@ -350,8 +345,8 @@ if _NUMBA:
                 if guard[i] and ist[i, pk.I_WANTLIM] != limits_on[i]:
                     out[1] = 1
                     return LIMIT
-            physics(ids, fn, addr, dims, substeps, accel, sticky, motor_vadr, f_c, f_s, v_s,
-                    qpos, qvel, ctrl, site_xpos, site_xmat, warn, time, x_h, ee)  # fmt: skip
+            physics(ids, fn, addr, dims, substeps, accel, qpos, qvel, ctrl, site_xpos,
+                    site_xmat, warn, time, x_h, ee)  # fmt: skip
             out[0] = step + 1
         return BUDGET
 

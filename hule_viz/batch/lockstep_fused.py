@@ -95,8 +95,7 @@ class FusedLoop:
                     s.plant.m._address, s.plant.d._address, s.plant.d.qpos.ctypes.data,
                     s.plant.d.qvel.ctypes.data, s.plant.d.ctrl.ctypes.data,
                     s.plant.d.site_xpos.ctypes.data, s.plant.d.site_xmat.ctypes.data,
-                    s.plant.d.warning.lastinfo.ctypes.data,
-                    s.plant.m.dof_frictionloss.ctypes.data, self.time.ctypes.data + 8 * i,
+                    s.plant.d.warning.lastinfo.ctypes.data, self.time.ctypes.data + 8 * i,
                 )
                 for i, s in enumerate(ss)
             ],
@@ -110,16 +109,6 @@ class FusedLoop:
             [d0.qpos.shape[0], d0.qvel.shape[0], d0.ctrl.shape[0], d0.site_xpos.shape[0],
              d0.warning.number.shape[0]], dtype=np.int64,
         )  # fmt: skip
-        self.sticky = np.array([bool(s.plant._stiction) for s in ss])
-        nm = ss[0].plant._motor_vadr.shape[0]
-        self.motor_vadr = np.zeros((self.N, nm), dtype=np.int64)
-        self.f_c, self.f_s = np.zeros((self.N, nm)), np.zeros((self.N, nm))
-        self.v_s = np.ones(self.N)
-        for i, s in enumerate(ss):
-            p = s.plant
-            if p._stiction:
-                self.motor_vadr[i], self.f_c[i], self.f_s[i] = p._motor_vadr, p._f_c, p._f_s
-                self.v_s[i] = p.cfg.v_stribeck
         self.accel_i = np.array([bool(s.plant._accel) for s in ss])
         self.guard_i = np.array([bool(s.plant._limit_guard) for s in ss])
         self.fout = np.zeros(2, dtype=np.int64)
@@ -138,8 +127,7 @@ class FusedLoop:
         _, mode, x, R, xd, q, qd = self.tab
         self._rest = (
             lk.gidx, lk.g_first, lk.fn, lk.addr, lk.dims,
-            lk.substeps, lk.accel_i, lk.sticky, lk.motor_vadr, lk.f_c, lk.f_s, lk.v_s,
-            lk.guard_i, lk.limits_on, mode, x, R, xd, q, qd,
+            lk.substeps, lk.accel_i, lk.guard_i, lk.limits_on, mode, x, R, xd, q, qd,
             lk.qpos, lk.qvel, lk.ctrl, lk.site_xpos, lk.site_xmat, lk.warn, lk.time,
             o.qadr, o.vadr, o.act, o.lim_qadr, o.ee, o.hand, o.res, o.tau_max, o.lim_lo,
             o.lim_hi, o.pp, o.ring, o.q_prev, o.qd_f, o.tau_app, o.fs_state, o.fs_ring,
@@ -158,10 +146,9 @@ class FusedLoop:
         return int(fz.periods(budget, flags, active, stepped, self.tab[0], p, *self._rest))
 
     def _fused_physics(self, ids: np.ndarray) -> None:
-        fz.physics(ids, self.fn, self.addr, self.dims, self.substeps, self.accel_i, self.sticky,
-                   self.motor_vadr, self.f_c, self.f_s, self.v_s, self.qpos, self.qvel,
-                   self.ctrl, self.site_xpos, self.site_xmat, self.warn, self.time, self.o.x_h,
-                   self.o.ee)  # fmt: skip
+        fz.physics(ids, self.fn, self.addr, self.dims, self.substeps, self.accel_i, self.qpos,
+                   self.qvel, self.ctrl, self.site_xpos, self.site_xmat, self.warn, self.time,
+                   self.o.x_h, self.o.ee)  # fmt: skip
 
     def _first_of_groups(self, active: np.ndarray) -> None:
         """``g_first`` (in place: :func:`.fused.periods` holds it): each group's first trial

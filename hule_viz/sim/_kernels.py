@@ -24,7 +24,6 @@ __all__ = [
     "sensor_chain",
     "sensor_chain_into",
     "state_bounds",
-    "stribeck_levels",
 ]
 
 
@@ -228,12 +227,3 @@ def drive_torque(  # type: ignore[no-untyped-def]
     for i in range(n):
         ctrl[act[i]] = out[i]
     return out, True
-
-
-@njit(cache=True, fastmath=False)
-def stribeck_levels(qvel, vadr, f_c, f_s, v_s, frictionloss):  # type: ignore[no-untyped-def]
-    """Dry-friction level of each motor-side dof for the coming period (docs/device.md):
-    f_c + (f_s - f_c) exp(-(v / v_s)^2) from its speed v, written to frictionloss[vadr]."""
-    for i in range(vadr.shape[0]):
-        x = qvel[vadr[i]] / v_s
-        frictionloss[vadr[i]] = f_c[i] + (f_s[i] - f_c[i]) * np.exp(-x * x)

@@ -15,14 +15,11 @@ The physics model has no geoms and no lights (contacts are off: they only draw, 
   A fixed tendon of length q_m - q_link with stiffness k_j and damping c_j ties the two; the
   actuator drives the rotor, and the encoder reads the rotor (motor side), as on cable and
   screw drives. The rigid model is the limit k_j -> inf.
-- Friction: Coulomb f_c via MuJoCo's ``frictionloss`` on the motor-side dof (rotor, or the joint
-  itself when rigid), a dry-friction constraint that sticks exactly at zero speed instead of
-  chattering; viscous friction is the MJCF's joint damping, moved to the motor side.
-  Stiction (:class:`Friction`) raises the frictionloss level to a Stribeck curve
-  f_c + (f_s - f_c) exp(-(v / v_s)^2) set once per control period from the true motor speed:
-  a frictionloss of any level only opposes motion, so the schedule stays passive and does not
-  chatter (a smooth-sign Stribeck force would need a stiff tanh and a finer step; LuGre an
-  extra state per joint).
+- Friction: the LuGre model on the motor-side dof (rotor, or the joint itself when rigid),
+  Coulomb f_c with a Stribeck breakaway f_s, computed inside MuJoCo's step by
+  :mod:`hule_viz.sim.friction` (no constraint row; it sticks at zero speed with a presliding
+  deflection below z_ba instead of chattering); viscous friction is the MJCF's joint damping,
+  moved to the motor side.
 - Cuff / soft tissue k_cuff [N/m], c_cuff [N s/m]: each strapped arm segment (upper arm,
   forearm) gets three slide joints along its cuff's axes with joint stiffness and damping,
   the spring reference preloaded so the segment's weight is carried at the start pose.
@@ -45,6 +42,7 @@ import numpy as np
 
 from hule_viz.model import HAND_JOINTS, HUMAN_SEGMENTS, RobotModel
 from hule_viz.plant_config import PlantConfig
+from hule_viz.sim import friction
 from hule_viz.sim.physics_model import split_models
 
 __all__ = ["REFERENCE_TORQUE", "Device", "build_device", "joint_scale"]
@@ -82,6 +80,10 @@ class Device:
     """(n,) breakaway friction [N m] ([N]); equal to f_coulomb when there is no stiction."""
     viscous: np.ndarray
     """(n,) motor-side viscous friction [N m s/rad] ([N s/m])."""
+    sigma0: np.ndarray
+    """(n,) LuGre bristle stiffness [N m/rad] ([N/m]); 0 where there is no friction."""
+    sigma1: np.ndarray
+    """(n,) LuGre bristle damping at rest [N m s/rad] ([N s/m])."""
     qpos_map: np.ndarray
     """(nq_robot_model,) address in this model of each qpos of the robot's own model."""
     rotor_of: np.ndarray
@@ -107,7 +109,10 @@ def joint_scale(robot: RobotModel) -> np.ndarray:
 
 
 def _needs_spec(cfg: PlantConfig) -> bool:
-    return cfg.k_j > 0.0 or cfg.tau_a > 0.0 or cfg.f_coulomb > 0.0 or cfg.k_cuff > 0.0
+    return (
+        cfg.k_j > 0.0 or cfg.tau_a > 0.0 or cfg.f_coulomb > 0.0 or cfg.f_stiction > 0.0
+        or cfg.k_cuff > 0.0
+    )  # fmt: skip
 
 
 def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = None) -> Device:
@@ -132,7 +137,7 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         vadr = np.asarray(robot.dof_adr, dtype=np.int64)
         return Device(
             m, False, qadr, vadr, qadr, vadr, vadr, np.asarray(robot.actuator_ids, np.int64),
-            fc, fs, np.asarray(m.dof_damping[vadr], dtype=float),
+            fc, fs, np.asarray(m.dof_damping[vadr], dtype=float), np.zeros(n), np.zeros(n),
             np.arange(src.nq, dtype=np.int64), np.full(n, -1, np.int64),
             robot.ee_site_id, robot.hand_site_id, robot.grip_tendon_id,
             np.asarray(robot.hand_qpos_adr, np.int64), np.asarray(robot.hand_dof_adr, np.int64),
@@ -156,14 +161,6 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
             tendon.springlength = [0.0, 0.0]
             tendon.wrap_joint(motor_joint, 1.0)
             tendon.wrap_joint(jname, -1.0)
-        mj = spec.joint(motor_joint)
-        mj.frictionloss = float(fc[i])
-        if fc[i] > 0.0:
-            # a hard dry-friction constraint: MuJoCo's default one is soft and creeps at
-            # ~R f / b (here ~5 mm/s per N) under a force it should hold; timeconst clamps to
-            # 2 physics steps, impedance 0.9999 leaves a creep of ~1e-7 m/s per N
-            mj.solref_friction = np.array([1e-9, 1.0])
-            mj.solimp_friction = np.array([0.9999, 0.9999, 0.001, 0.5, 2.0])
         a = spec.actuator(act_names[i])
         a.target = motor_joint
         if cfg.tau_a > 0.0:
@@ -175,6 +172,7 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         _soften_cuffs(spec, src, cfg)
     for key in list(spec.keys):  # keyframes no longer match nq; the plant maps qpos itself
         spec.delete(key)
+    spec.nuserdata = friction.size(int(np.count_nonzero(fs > 0.0)))
     m, visual = split_models(spec)
     for model in (m, visual):
         _set_hand(model, robot, cfg, rebuilt=True)
@@ -200,9 +198,10 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
     )
     hand = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, h) for h in HAND_JOINTS]
     has_hand = robot.grip_tendon_id >= 0
+    sigma0, sigma1 = _bristles(m, motor_v, fs, cfg)
     return Device(
         m, True, link_q, link_v, enc_q, motor_v, check, act, fc, fs,
-        np.asarray(m.dof_damping[motor_v], dtype=float), qmap, rotor_of,
+        np.asarray(m.dof_damping[motor_v], dtype=float), sigma0, sigma1, qmap, rotor_of,
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "ee"),
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hand") if has_hand else -1,
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, "grip") if has_hand else -1,
@@ -210,6 +209,23 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
         m.jnt_dofadr[hand].astype(np.int64) if has_hand else np.zeros(0, np.int64),
         visual,
     )  # fmt: skip
+
+
+def _bristles(
+    m: mujoco.MjModel, motor_v: np.ndarray, fs: np.ndarray, cfg: PlantConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """LuGre gains (sigma0, sigma1) of each joint's motor-side dof (0 without friction), on the
+    dof's inertia: the diagonal of the mass matrix at the model's reference pose (a rotor's is
+    its armature)."""
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    inertia = np.diag(full)[motor_v]
+    h = cfg.T / cfg.substeps
+    s0, s1 = friction.bristle_gains(fs, inertia, cfg.z_presliding, h)
+    on = fs > 0.0
+    return np.where(on, s0, 0.0), np.where(on, s1, 0.0)
 
 
 @functools.lru_cache(maxsize=8)

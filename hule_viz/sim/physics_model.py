@@ -21,8 +21,8 @@ refused, and the constants MuJoCo derives from the mass distribution must agree 
 
 The physics model's arena (MuJoCo's constraint data and stack in each ``MjData``) is
 :data:`PHYSICS_ARENA` unless the spec sets its own ``memory``: the compiler's default for these
-models is 14 MiB, of which a period uses 1.3 KiB (ideal plant) to 9.2 KiB (able: friction
-rows) (``MjData.maxuse_arena``), and every copy of a session (a Z-width trial's branch) copied
+models is 14 MiB, of which a period uses a few KiB (``MjData.maxuse_arena``; a joint limit's
+rows when a joint reaches its range), and every copy of a session (a Z-width trial's branch) copied
 all of it. The size changes no number of the simulation.
 """
 
@@ -34,9 +34,9 @@ import numpy as np
 __all__ = ["PHYSICS_ARENA", "split_models"]
 
 PHYSICS_ARENA = 1 << 20
-"""Arena and stack of the physics model's ``MjData`` [bytes]: 1 MiB, a hundred times what the
-able plant uses in a period (9.2 KiB with its seven friction rows), room for every joint limit
-row besides."""
+"""Arena and stack of the physics model's ``MjData`` [bytes]: 1 MiB, about a hundred times what
+a period of either plant uses (the dry friction used 9.2 KiB of constraint rows on the able
+plant when it was a MuJoCo constraint), room for every joint limit row besides."""
 
 
 def split_models(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjModel]:

@@ -32,6 +32,7 @@ import numpy as np
 
 from hule_viz.model import RobotModel
 from hule_viz.plant_config import PlantConfig
+from hule_viz.sim import friction
 from hule_viz.sim._kernels import (
     drive_torque,
     encoder_sample,
@@ -40,7 +41,6 @@ from hule_viz.sim._kernels import (
     limit_distance,
     noisy_sensor_chain,
     state_bounds,
-    stribeck_levels,
 )
 from hule_viz.sim.device import Device, SpecEdit, build_device
 
@@ -121,16 +121,16 @@ class Plant:
         self.reset()
 
     def _init_device(self) -> None:
-        """Sensor chains, friction schedule and compensation of the non-ideal device."""
+        """Sensor chains, friction and its compensation by the drive of the non-ideal device."""
         cfg, dev = self.cfg, self.device
         self._fs_on = cfg.fs_cutoff_hz > 0.0 or cfg.fs_delay > 0 or cfg.fs_noise > 0.0
         self._fs_beta = (
             1.0 - np.exp(-2.0 * np.pi * cfg.fs_cutoff_hz * cfg.T) if cfg.fs_cutoff_hz > 0 else 1.0
         )
-        self._stiction = bool(np.any(dev.f_stiction > dev.f_coulomb))
-        self._motor_vadr = np.ascontiguousarray(dev.motor_vadr, dtype=np.int64)
         self._f_c = np.ascontiguousarray(dev.f_coulomb, dtype=float)
-        self._f_s = np.ascontiguousarray(dev.f_stiction, dtype=float)
+        self._fric = np.flatnonzero(dev.f_stiction > 0.0)  # joints with (LuGre) friction
+        if self._fric.size:
+            friction.install()
         self._comp = cfg.friction_comp > 0.0
         self._comp_c = cfg.friction_comp * self._f_c
         self._comp_b = cfg.friction_comp * np.asarray(dev.viscous, dtype=float)
@@ -140,9 +140,7 @@ class Plant:
         self._accel = cfg.accel_estimator == "accelerometer"
         self._rotors = np.flatnonzero(dev.rotor_of >= 0)
 
-    _VIEWS = (
-        "_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings", "_frictionloss"
-    )  # fmt: skip
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings")
 
     def _bind_views(self) -> None:
         """Views into the MjData buffers (fixed for the data's lifetime) for the kernels."""
@@ -150,7 +148,6 @@ class Plant:
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
         self._warnings = d.warning.number
-        self._frictionloss = self.m.dof_frictionloss
 
     def __getstate__(self) -> dict[str, object]:
         # a copied view would no longer alias the copied MjData: rebind after copy/unpickle
@@ -168,6 +165,7 @@ class Plant:
         starts at its link's angle, a cuff at its rest position.
         """
         mujoco.mj_resetData(self.m, self.d)
+        self._write_friction()
         self.set_push(self._push)
         q0 = self.robot.qpos_start() if qpos is None else qpos
         dev = self.device
@@ -206,9 +204,14 @@ class Plant:
         self._fs_k = 0
         self._acc = np.zeros(3)
         self._v_end = np.zeros(3)
-        if self._stiction:
-            stribeck_levels(self._qvel, self._motor_vadr, self._f_c, self._f_s,
-                            cfg.v_stribeck, self._frictionloss)  # fmt: skip
+
+    def _write_friction(self) -> None:
+        """The LuGre parameters into the data, every bristle at rest (after a reset)."""
+        if not self._fric.size:
+            return
+        dev, k = self.device, self._fric
+        friction.write(self.d, dev.motor_vadr[k], dev.sigma0[k], dev.sigma1[k],
+                       dev.f_coulomb[k], dev.f_stiction[k], self.cfg.v_stribeck)  # fmt: skip
 
     def _place_hand_on_handle(self) -> None:
         ee = self.d.site_xpos[self._ee_site]
@@ -231,9 +234,10 @@ class Plant:
         driving a joint into its stop).
 
         Where the limits are the model's only constraints (no friction loss, no equality, no
-        tendon constraint, no geom to touch: the ideal plant), the guard switches MuJoCo's whole
-        constraint stage instead of the limits alone: with no row either way the step is the
-        same to the bit, and skipping the empty stage saves about 0.07 us per ``mj_step``.
+        tendon constraint, no geom to touch: both profiles, friction being LuGre), the guard
+        switches MuJoCo's whole constraint stage instead of the limits alone: with no row either
+        way the step is the same to the bit, and skipping the empty stage saves about 0.07 us
+        per ``mj_step``.
         """
         m = self.m
         lim = np.flatnonzero(m.jnt_limited.astype(bool) & (m.jnt_margin <= 0.0))
@@ -244,7 +248,6 @@ class Plant:
         only_limits = (
             m.neq == 0
             and m.ngeom == 0
-            and not self._stiction
             and not bool(np.any(m.dof_frictionloss > 0.0))
             and not bool(np.any(m.tendon_frictionloss > 0.0))
         )
@@ -352,9 +355,6 @@ class Plant:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
         self._guard_limits()
-        if self._stiction:
-            stribeck_levels(self._qvel, self._motor_vadr, self._f_c, self._f_s,
-                            self.cfg.v_stribeck, self._frictionloss)  # fmt: skip
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
         if self._accel:  # _acc holds the handle at t - h (see below) until the kernel's update
             self._acc[:] = self._site_xpos[self._ee_site]

@@ -51,15 +51,18 @@ _TAU_MAX = 1000.0
 def friction_slip(K: float, f_c: float, D: float, *, n0: int = 40, duration: float = 1.0) -> float:
     """How far [counts] the paddle slips from rest under the worst-case push in ``duration``.
 
-    K: wall stiffness [N/m]; f_c: Coulomb friction [N] (MuJoCo frictionloss); D: encoder step
-    [m]. No virtual damping, no delay. The paddle starts at rest inside count n0 (force level
-    K D n0) under the push P = K D (n0 + 1/2) [N], half-way to the next level: friction holds
-    the K D / 2 difference iff K <= 2 f_c / D (it stays, ~0 counts); above, it slips into the
-    next count (>= 0.5 counts).
+    K: wall stiffness [N/m]; f_c: Coulomb friction [N] (the LuGre model,
+    :mod:`hule_viz.sim.friction`); D: encoder step [m]. No virtual damping, no delay. The
+    closed form is for friction that sticks rigidly: the bristles' presliding displacement is
+    set to D / 1000, so that a stuck paddle moves by a few thousandths of a count. The paddle
+    starts at rest inside count n0 (force level K D n0) under the push P = K D (n0 + 1/2) [N],
+    half-way to the next level: friction holds the K D / 2 difference iff K <= 2 f_c / D (it
+    stays, ~0 counts); above, it slips into the next count (>= 0.5 counts).
     """
     s = make_paddle_session(
-        K, 0.0, counts_per_rev=1, plant={"linear_resolution": D, "f_coulomb": f_c / _TAU_MAX}
-    )
+        K, 0.0, counts_per_rev=1,
+        plant={"linear_resolution": D, "f_coulomb": f_c / _TAU_MAX, "z_presliding": D * 1e-3},
+    )  # fmt: skip
     _place(s, n0 * D, 0.0)
     s.plant.set_push(-K * D * (n0 + 0.5) * s.wall.n)
     _advance(s, duration)
