@@ -243,6 +243,7 @@ def test_plots_write_pngs(tmp_path: Path) -> None:
 _UNHASHED = {
     "hule_viz": "the package's __init__: no numbers",
     "hule_viz._jit": "numba's switch and cache folder",
+    "hule_viz._cptr": "typed pointers for compiled code: no arithmetic",
     "hule_viz.errors": "exceptions",
     "hule_viz.resources": "where files live",
     "hule_viz.jsonable": "JSON conversion",

@@ -115,6 +115,8 @@ def model_ok(m: Any) -> str:
 
 
 if _NUMBA:
+    from hule_viz._cptr import as_f64 as _f64
+    from hule_viz._cptr import as_i32 as _i32
 
     @_intrinsic
     def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
@@ -147,30 +149,6 @@ if _NUMBA:
             ptrs = [builder.inttoptr(a, i8p) for a in args[1:4]]
             builder.call(f, [*ptrs, builder.trunc(args[4], i32)])
             return context.get_dummy_value()
-
-        return sig, codegen
-
-    @_intrinsic
-    def _f64(typingctx, addr):  # type: ignore[no-untyped-def]
-        """The address as a ``double*``."""
-        if not isinstance(addr, types.Integer):
-            return None
-        sig = types.CPointer(types.float64)(addr)
-
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
-
-        return sig, codegen
-
-    @_intrinsic
-    def _i32(typingctx, addr):  # type: ignore[no-untyped-def]
-        """The address as an ``int*``."""
-        if not isinstance(addr, types.Integer):
-            return None
-        sig = types.CPointer(types.int32)(addr)
-
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.inttoptr(args[0], ir.IntType(32).as_pointer())
 
         return sig, codegen
 

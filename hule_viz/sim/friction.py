@@ -178,30 +178,11 @@ def _jit_enabled() -> bool:
 
 def _compiled(off: dict[str, int]) -> Any:
     """The callback as a C function (numba ``cfunc``) reading the data at offsets ``off``."""
-    from llvmlite import ir
     from numba import carray, cfunc, types
-    from numba.extending import intrinsic
 
-    @intrinsic
-    def _addr(typingctx, p):  # type: ignore[no-untyped-def]
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.ptrtoint(args[0], ir.IntType(64))
-
-        return types.int64(p), codegen
-
-    @intrinsic
-    def _f64(typingctx, a):  # type: ignore[no-untyped-def]
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
-
-        return types.CPointer(types.float64)(a), codegen
-
-    @intrinsic
-    def _i64(typingctx, a):  # type: ignore[no-untyped-def]
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.inttoptr(args[0], ir.IntType(64).as_pointer())
-
-        return types.CPointer(types.int64)(a), codegen
+    from hule_viz._cptr import address as _addr
+    from hule_viz._cptr import as_f64 as _f64
+    from hule_viz._cptr import as_i64 as _i64
 
     o_qvel, o_qfrc, o_ud, o_time = off["qvel"], off["qfrc_passive"], off["userdata"], off["time"]
     magic = MAGIC
