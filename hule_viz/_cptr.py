@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["AVAILABLE", "address", "as_f64", "as_i32", "as_i64"]
+__all__ = ["AVAILABLE", "address", "as_f64", "as_i32", "as_i64", "as_intrinsic"]
 
 try:  # pragma: no branch - numba is a declared dependency
     from llvmlite import ir
@@ -22,7 +22,7 @@ except ImportError:  # pragma: no cover
     AVAILABLE = False
 
 
-def _intrinsic(f: Any) -> Any:
+def as_intrinsic(f: Any) -> Any:
     """numba's ``intrinsic`` (typed as Any: its call signature is the codegen's arguments)."""
     return intrinsic(f)
 
@@ -40,7 +40,7 @@ def _typed_pointer(numba_type: Any, llvm_type: Any) -> Any:
 
         return sig, codegen
 
-    return _intrinsic(pointer)
+    return as_intrinsic(pointer)
 
 
 if AVAILABLE:
@@ -52,7 +52,7 @@ if AVAILABLE:
     """``as_i64(addr)``: the int64 address as an ``int64_t*`` (a pointer field read as a
     number)."""
 
-    @_intrinsic
+    @as_intrinsic
     def address(typingctx, p):  # type: ignore[no-untyped-def]
         """``address(p)``: a ``void*`` (a ``cfunc``'s argument) as its int64 address."""
         if not isinstance(p, types.RawPointer):

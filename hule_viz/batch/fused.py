@@ -42,6 +42,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hule_viz._cptr import AVAILABLE as _NUMBA
+from hule_viz._cptr import as_intrinsic as _intrinsic
 from hule_viz.batch import _period as pk
 from hule_viz.batch._period import READY, period
 
@@ -61,19 +63,9 @@ PENDING = 4
 """periods() flag: first run :func:`physics` for ``ids`` (the physics of the kernel pass the
 last call stopped after, once Python has handled that period)."""
 
-try:  # pragma: no branch - numba is a declared dependency
+if _NUMBA:  # pragma: no branch - numba is a declared dependency
     from llvmlite import ir
     from numba import carray, njit, types
-    from numba.extending import intrinsic
-
-    _NUMBA = True
-except ImportError:  # pragma: no cover
-    _NUMBA = False
-
-
-def _intrinsic(f: Any) -> Any:
-    """numba's ``intrinsic`` (typed as Any: its call signature is the codegen's arguments)."""
-    return intrinsic(f)
 
 
 _FUNCS: dict[str, int] | None = None
