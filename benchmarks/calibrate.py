@@ -1,6 +1,6 @@
 """Calibrate the ``able`` plant profile on the bare device (docs/device.md, "Calibration").
 
-    python benchmarks/calibrate.py              # the staged search (26 s on 2 cores: to the first pass)
+    python benchmarks/calibrate.py              # the staged search (26 s on 2 cores)
     python benchmarks/calibrate.py --check      # only the four checks of the chosen profile
     python benchmarks/calibrate.py --jobs 1
 
