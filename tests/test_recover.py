@@ -92,6 +92,11 @@ def test_a_killed_writer_is_recovered_up_to_the_last_second(tmp_path: Path) -> N
         proc.send_signal(signal.SIGKILL)
         killed = time.monotonic()
         proc.wait()
+    # under load this process reads the child's counts late: the pipe still holds the last ones
+    assert proc.stdout is not None
+    backlog = proc.stdout.read()
+    complete = backlog[: backlog.rfind("\n") + 1].split()
+    last_printed = int(complete[-1]) if complete else seen[-1][1]
     partial = tmp_path / "killed.mcap.partial"
     assert not (tmp_path / "killed.mcap").exists()
     with pytest.raises(RecordingError, match=r"incomplete.*hule-viz recover"):
@@ -103,7 +108,7 @@ def test_a_killed_writer_is_recovered_up_to_the_last_second(tmp_path: Path) -> N
     res = recover(partial)
     must = max(rows for t, rows in seen if t <= killed - 1.0)
     note = f"killed after {delay:.2f} s: {res.rows} rows recovered, {must} were made 1 s before"
-    assert must <= res.rows <= seen[-1][1] + 2000, note
+    assert must <= res.rows <= last_printed + 2000, note
     rec = load(res.path)
     h = rec.header
     assert h["recovered"]["from"] == partial.name and h["recovered"]["rows"] == res.rows
