@@ -28,8 +28,8 @@ LAYERS: tuple[str, ...] = ("core", "analysis", "recording", "server", "cli")
 
 CORE: frozenset[str] = frozenset({
     "errors", "resources", "params", "config", "plant_config", "model", "spatial", "jsonable",
-    "_jit", "sim", "control", "session", "trace", "commands", "presets", "lessons", "batch",
-    "verdicts",
+    "_jit", "_cptr", "sim", "control", "session", "trace", "commands", "presets", "lessons",
+    "batch", "verdicts",
 })  # fmt: skip
 """Top-level modules and packages of ``hule_viz`` in the core layer."""
 
