@@ -214,18 +214,10 @@ def build_device(robot: RobotModel, cfg: PlantConfig, edit: SpecEdit | None = No
 def _bristles(
     m: mujoco.MjModel, motor_v: np.ndarray, fs: np.ndarray, cfg: PlantConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """LuGre gains (sigma0, sigma1) of each joint's motor-side dof (0 without friction), on the
-    dof's inertia: the diagonal of the mass matrix at the model's reference pose (a rotor's is
-    its armature)."""
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    full = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, full)
-    inertia = np.diag(full)[motor_v]
-    h = cfg.T / cfg.substeps
-    s0, s1 = friction.bristle_gains(fs, inertia, cfg.z_presliding, h)
-    on = fs > 0.0
-    return np.where(on, s0, 0.0), np.where(on, s1, 0.0)
+    """LuGre gains (sigma0, sigma1) of each joint's motor-side dof (0 without friction) on the
+    dof's inertia: MuJoCo's ``dof_M0``, the mass matrix's diagonal at the reference pose (a
+    rotor's is its armature)."""
+    return friction.bristle_gains(fs, m.dof_M0[motor_v], cfg.z_presliding, cfg.T / cfg.substeps)
 
 
 @functools.lru_cache(maxsize=8)

@@ -38,7 +38,6 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
-import os
 import threading
 from typing import Any
 
@@ -95,14 +94,13 @@ def write(
     v_s: float,
 ) -> None:
     """Write the friction parameters into ``d.userdata`` with every deflection z = 0, the
-    last update at ``d.time`` (after ``mj_resetData`` or on new data)."""
+    last update at ``d.time`` (after ``mj_resetData`` or on new data). f_s >= f_c [N m] (the
+    breakaway level, :attr:`hule_viz.sim.device.Device.f_stiction`)."""
     n = len(dofs)
     ud = d.userdata
     ud[0] = np.array([MAGIC], dtype=np.int64).view(np.float64)[0]
     ud[1], ud[2], ud[3] = float(n), float(d.time), float(d.qvel.shape[0])
-    prm = np.column_stack(
-        [np.asarray(dofs, float), sigma0, sigma1, f_c, np.maximum(f_s, f_c), np.full(n, v_s)]
-    )
+    prm = np.column_stack([np.asarray(dofs, float), sigma0, sigma1, f_c, f_s, np.full(n, v_s)])
     ud[HEAD : HEAD + _PARAMS * n] = prm.ravel()
     ud[HEAD + _PARAMS * n : HEAD + (_PARAMS + 1) * n] = 0.0
 
@@ -173,7 +171,11 @@ def _offsets() -> dict[str, int]:
 
 
 def _jit_enabled() -> bool:
-    return AVAILABLE and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+    if not AVAILABLE:
+        return False
+    from numba import config
+
+    return not config.DISABLE_JIT
 
 
 def _compiled(off: dict[str, int]) -> Any:
