@@ -29,165 +29,30 @@ Outputs (JSON, CSV, traces) go to ``--work`` (default ``build/judged``); figures
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import shutil
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from _judge_common import (
+    FIG,
+    PROFILES,
+    ROOT,
+    _close,
+    _cmd,
+    _f,
+    _k,
+    _read_trace,
+    growth_order,
+    measured_port_energy,
+)
+from _judge_plots import _plot_fig4a, _plot_fig4bc, _plot_one_factor
 
-ROOT = Path(__file__).resolve().parents[1]
-FIG = ROOT / "docs" / "figures"
-PROFILES = ("ideal", "able")
 ELEMENTS_4BC = ("none", "damping", "mass")
 SECTIONS = ("fig4bc", "table1", "ablation", "fig4a", "tdpa", "one_factor", "spot")
 
 
-def _cmd(args: list[str], out: Path | None, reuse: bool) -> dict | None:
-    """Run ``hule-viz ARGS`` (JSON on stdout), store it at OUT; with reuse, read OUT instead."""
-    if reuse and out is not None and out.exists():
-        return json.loads(out.read_text())
-    print(f"$ hule-viz {' '.join(args)}", file=sys.stderr, flush=True)
-    t0 = time.perf_counter()
-    p = subprocess.run(["hule-viz", *args], cwd=ROOT, capture_output=True, text=True)
-    print(f"  ({time.perf_counter() - t0:.1f} s, exit {p.returncode})", file=sys.stderr, flush=True)
-    if p.returncode != 0:
-        print(p.stderr[-2000:], file=sys.stderr)
-        return None
-    data = json.loads(p.stdout)
-    if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(data, indent=1))
-    return data
-
-
-def _k(v) -> str:
-    """A stiffness [N/m], to the newton per metre."""
-    return "-" if v is None else f"{v:.0f}"
-
-
-def _f(v, nd=3) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return str(v)
-        return f"{v:.{nd}g}"
-    return str(v)
-
-
 # --- Fig. 4b-c ------------------------------------------------------------------------------
-
-CHANNELS = ("f_c", "delta", "delta_true", "v", "a", "imp_res", "vpf_tip",
-            *(f"tau{i}" for i in range(7)), *(f"q{i}" for i in range(7)),
-            *(f"m_hat_{i}" for i in range(1, 8)), "E_hat")  # fmt: skip
-
-
-def growth_order(trace: Path, window: float = 0.01, factor: float = 10.0) -> dict:
-    """When each channel's peak-to-peak over WINDOW first exceeds FACTOR x its value over the
-    first WINDOW of contact (the touch: the channel "starts to grow"), and the first torques
-    to saturate. Channels are the trace's columns (CHANNELS)."""
-    cols = _read_trace(trace)
-    t = cols["t"]
-    touch = np.nonzero(cols["f_c"] > 0)[0]
-    if not len(touch):
-        return {"first_contact": None}
-    t0 = t[touch[0]]
-    pre = (t >= t0) & (t < t0 + window)  # the touch itself: the reference amplitude
-    out: dict = {"first_contact": float(t0), "end": float(t[-1]), "grow": {}}
-    starts = np.arange(t0 + window, t[-1], window / 2)
-    for name in CHANNELS:
-        if name not in cols:
-            continue
-        x = cols[name]
-        base = max(float(np.ptp(x[pre])) if pre.any() else 0.0, 1e-9)
-        for a in starts:
-            sel = (t >= a) & (t < a + window)
-            if sel.sum() > 2 and (
-                not np.all(np.isfinite(x[sel])) or np.ptp(x[sel]) > factor * base
-            ):
-                out["grow"][name] = float(a + window - t0)
-                break
-    limits = {}
-    for i in range(7):
-        x = np.abs(cols[f"tau{i}"])
-        lim = x.max()
-        hit = np.nonzero((x >= 0.999 * lim) & (t >= t0))[0]
-        if len(hit) and lim > 0 and np.sum(x >= 0.999 * lim) > 3:  # a plateau: the limit
-            limits[f"tau{i}"] = (float(t[hit[0]] - t0), float(lim))
-    out["saturation"] = limits
-    d, dt = cols["delta"], cols["delta_true"]
-    late = t >= t[-1] - 0.03
-    out["ptp_delta_over_true"] = float(np.ptp(d[late]) / max(np.ptp(dt[late]), 1e-12))
-    return out
-
-
-def _read_trace(trace: Path) -> dict[str, np.ndarray]:
-    import csv
-
-    with trace.open() as fh:
-        rows = list(csv.DictReader(fh))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-
-
-def measured_port_energy(trace: Path) -> tuple[float, float]:
-    """(min, end) of the energy into the wall on the MEASURED penetration delta (the encoder
-    side), sum_k f_c(k) (delta(k+1) - delta(k)), from the control-rate trace [J]."""
-    c = _read_trace(trace)
-    e = np.concatenate([[0.0], np.cumsum(c["f_c"][:-1] * np.diff(c["delta"]))])
-    return float(e.min()), float(e[-1])
-
-
-def _plot_fig4bc(work: Path, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
-    label = {"none": "none", "damping": "b_e = 5 Ns/m", "mass": "m_d = 0.14 kg"}
-    for j, plant in enumerate(PROFILES):
-        order = (("mass", "tab:red"), ("damping", "tab:blue"), ("none", "k"))
-        for el, color in order:
-            f = work / f"trace_{plant}_{el}.csv"
-            if not f.exists():
-                continue
-            c = _read_trace(f)
-            t = c["t"]
-            axes[0, j].plot(
-                t,
-                c["f_c"],
-                color=color,
-                lw=0.8 if el == "mass" else 1.2,
-                alpha=0.6 if el == "mass" and plant == "ideal" else 1.0,
-                label=label[el],
-            )
-            axes[1, j].plot(t, 1e3 * c["E_c"], color=color, lw=1, label=f"{label[el]}: E_c")
-            e = np.concatenate([[0.0], np.cumsum(c["f_c"][:-1] * np.diff(c["delta"]))])
-            axes[1, j].plot(
-                t, 1e3 * e, color=color, lw=1, ls="--", label=f"{label[el]}: encoder side"
-            )
-        axes[0, j].set_title(f"{plant}: k_e = 2500 N/m, t_f = 5 s")
-        axes[0, j].set_ylabel("contact force f_c [N]")
-        axes[1, j].set_ylabel("wall energy [mJ]")
-        axes[1, j].set_xlabel("t [s]")
-        axes[1, j].axhline(0, color="0.5", lw=0.6)
-        for ax in axes[:, j]:
-            ax.grid(True, alpha=0.3)
-        if plant == "able":
-            axes[1, j].set_yscale("symlog", linthresh=1.0)
-            for ax in axes[:, j]:
-                ax.set_xlim(3.2, 3.47)
-    axes[0, 0].legend(fontsize=8)
-    axes[1, 1].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def fig4bc(work: Path, reuse: bool) -> dict:
@@ -429,62 +294,6 @@ def fig4a(work: Path, reuse: bool, no_cache: bool) -> dict:
     return res
 
 
-ZERO_Y = 5.0  # where the figure marks k_max = 0 on its log axis
-
-
-def _plot_fig4a(res: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    panels = (("damping", "b_e", "Ns/m"), ("mass", "m_d", "kg"))
-    for ax, (el, param, unit) in zip(axes, panels, strict=True):
-        for p, color in zip(PROFILES, ("tab:blue", "tab:red"), strict=True):
-            r = res.get((p, el))
-            if not r:
-                continue
-            v = np.array([q["value"] for q in r["points"]])
-            for key, mk, ls, lab in (
-                ("k_max", "o", "-", "passive"),
-                ("k_max_stable", "s", "--", "stable"),
-            ):
-                k = np.array([q[key] or 0.0 for q in r["points"]], dtype=float)
-                ok = k > 0
-                ax.plot(
-                    v[ok],
-                    k[ok],
-                    marker=mk,
-                    ls=ls,
-                    color=color,
-                    mfc=color if mk == "o" else "none",
-                    label=f"{p}: {lab}",
-                )
-                if (~ok).any():  # k_max = 0: not even the search floor (10 N/m) is ok
-                    ax.plot(v[~ok], np.full((~ok).sum(), ZERO_Y), "x", color=color, ms=7)
-        ax.axhline(2500, color="k", lw=0.8, ls=":", label="2500 N/m (Fig. 4b-c)")
-        ax.axhline(ZERO_Y * 1.4, color="0.6", lw=0.5)
-        ax.set_ylim(ZERO_Y / 1.5, 5e4)
-        ax.text(
-            ax.get_xlim()[0],
-            ZERO_Y * 1.5,
-            " x: k_max = 0 (fails at the 10 N/m floor)",
-            fontsize=7,
-            va="bottom",
-            color="0.3",
-        )
-        ax.set_xlabel(f"{param} [{unit}]")
-        ax.set_yscale("log")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.set_title(f"{el}: k_max, ideal vs able")
-    axes[0].set_ylabel("k_max [N/m]")
-    axes[0].legend(fontsize=8, loc="center right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def tdpa(work: Path, reuse: bool, no_cache: bool) -> dict:
     res = {p: _zwidth(work, reuse, p, "tdpa", no_cache) for p in PROFILES}
     print("\n### TDPA: k_max [N/m] per saturation value (paper grid of the tdpa element)\n")
@@ -579,48 +388,6 @@ def one_factor(work: Path, reuse: bool, no_cache: bool) -> list[dict]:
         " the bare wall b_e = 0, each by more than the search's 5 % resolution; 'tie': within it)"
     )
     return rows
-
-
-def _close(a: float, b: float) -> bool:
-    """Within the search's 5 % resolution of each other (two zeros are equal)."""
-    return abs(a - b) <= 0.05 * max(abs(a), abs(b))
-
-
-def _plot_one_factor(by_point: dict, cols: list, path: Path) -> None:
-    """Grouped bars: per study point, k_max at b_e = 0, 20 and m_d = 0.14, 0.28 (log axis;
-    k_max = 0 drawn at the bottom with an x)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    pts = list(by_point.values())
-    names = [p["factor"].replace("plant.", "").replace("accel_estimator", "accel") for p in pts]
-    colors = ("0.25", "tab:blue", "tab:orange", "tab:red")
-    labels = ("b_e = 0 (bare)", "b_e = 20 Ns/m", "m_d = 0.14 kg", "m_d = 0.28 kg")
-    fig, axes = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
-    x = np.arange(len(pts))
-    w = 0.2
-    for row, crit in enumerate(("passive", "stable")):
-        ax = axes[row]
-        for j, (c, color, lab) in enumerate(zip(cols, colors, labels, strict=True)):
-            k = np.array([(p["k"].get(c, (None, None))[row] or 0.0) for p in pts], dtype=float)
-            xs = x + (j - 1.5) * w
-            ok = k > 0
-            ax.bar(xs[ok], k[ok], w, color=color, label=lab)
-            ax.plot(xs[~ok], np.full((~ok).sum(), ZERO_Y * 1.2), "x", color=color, ms=6)
-        ax.set_yscale("log")
-        ax.set_ylim(ZERO_Y, 1.5e5)
-        ax.set_ylabel(f"k_max {crit} [N/m]")
-        ax.grid(True, axis="y", which="both", alpha=0.3)
-        for b in np.arange(len(pts) - 1) + 0.5:
-            ax.axvline(b, color="0.85", lw=0.6)
-    axes[0].legend(fontsize=8, ncol=4, loc="upper right")
-    axes[0].set_title("One factor at a time from the ideal plant (x: k_max = 0)")
-    axes[1].set_xticks(x, names, rotation=30, ha="right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # --- spot checks quoted in docs/judged.md -------------------------------------------------

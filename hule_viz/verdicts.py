@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["stability_verdict", "summarize"]
+__all__ = ["judge", "stability_verdict", "summarize"]
 
 
 def _rms(x: np.ndarray) -> float:
@@ -56,35 +56,23 @@ def stability_verdict(
     return True, "contact settled"
 
 
-def summarize(session: Any) -> dict[str, Any]:
-    """The ``hule-viz run --json`` object of a :class:`hule_viz.session.Session` (its trace,
-    wall, plant, configuration, divergence) with the verdict details.
-
-    Keys: ``passive``, ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps`` [J], ``f_max`` [N],
-    ``rms`` and ``max_err`` (mm, deg, N m), ``sim_time_s``, ``wall_time_s``,
-    ``realtime_factor``, ``diverged``, ``diverge_reason``, ``stability``,
-    ``contact_entries`` and the run's parameters.
-    """
+def judge(session: Any) -> dict[str, Any]:
+    """The verdicts of a :class:`hule_viz.session.Session` without the tracking figures: the
+    keys of :func:`summarize` a Z-width trial reads (``passive``, ``stable``, ``E_c_min`` /
+    ``E_c_end`` / ``eps`` [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``stability``,
+    ``contact_entries``), in a tenth of its time (the tracking RMS reads every row of five
+    trace columns)."""
     tr = session.trace
     wall = session.wall
-    t = tr["t"]
-    task = tr["phase"] > 0.5
-    e = tr["x_d"][task] - tr["x"][task]
-    e_o = np.linalg.norm(tr["e_o"][task], axis=1) if task.any() else np.zeros(0)
-    tau = tr["tau"]
-    tau = tau[:, None] if tau.ndim == 1 else tau  # (rows, n), also with no rows yet
-    tau_norm = np.linalg.norm(tau[task], axis=1) if task.any() else np.zeros(0)
     delta_true = tr["delta_true"]
     inside = delta_true > 0.0
     entries = int(np.count_nonzero(np.diff(inside.astype(np.int8)) == 1)) + int(inside[:1].any())
     k_e = session.cfg.env.k_e
-    stable, why = stability_verdict(t, delta_true, inside, k_e) if len(tr) else (True, "")
+    stable, why = stability_verdict(tr["t"], delta_true, inside, k_e) if len(tr) else (True, "")
     if session.cfg.scenario == "square" and entries > 1:
         # the path touches the wall once per lap: more entries are bounces off the wall
         stable, why = False, f"bounced: {entries} wall entries in one lap"
     diverged = session.diverged
-    sim_time = float(session.plant.time)
-    wall_time = float(session.wall_time)
     return {
         "passive": bool(wall.passive and not diverged),
         "stable": bool(stable and not diverged),
@@ -92,6 +80,39 @@ def summarize(session: Any) -> dict[str, Any]:
         "E_c_end": float(wall.E_c),
         "eps": float(wall.eps),
         "f_max": float(wall.f_max),
+        "diverged": bool(diverged),
+        "diverge_reason": session.reason,
+        "stability": why if not diverged else "diverged",
+        "contact_entries": entries,
+    }
+
+
+def summarize(session: Any) -> dict[str, Any]:
+    """The ``hule-viz run --json`` object of a :class:`hule_viz.session.Session` (its trace,
+    wall, plant, configuration, divergence) with the verdict details.
+
+    Keys: those of :func:`judge` (``passive``, ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps``
+    [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``stability``, ``contact_entries``),
+    ``rms`` and ``max_err`` (mm, deg, N m), ``sim_time_s``, ``wall_time_s``,
+    ``realtime_factor`` and the run's parameters.
+    """
+    tr = session.trace
+    task = tr["phase"] > 0.5
+    e = tr["x_d"][task] - tr["x"][task]
+    e_o = np.linalg.norm(tr["e_o"][task], axis=1) if task.any() else np.zeros(0)
+    tau = tr["tau"]
+    tau = tau[:, None] if tau.ndim == 1 else tau  # (rows, n), also with no rows yet
+    tau_norm = np.linalg.norm(tau[task], axis=1) if task.any() else np.zeros(0)
+    v = judge(session)
+    sim_time = float(session.plant.time)
+    wall_time = float(session.wall_time)
+    return {
+        "passive": v["passive"],
+        "stable": v["stable"],
+        "E_c_min": v["E_c_min"],
+        "E_c_end": v["E_c_end"],
+        "eps": v["eps"],
+        "f_max": v["f_max"],
         "rms": {
             "e_pz_mm": 1e3 * _rms(e[:, 2]) if e.size else 0.0,
             "e_pxy_mm": 1e3 * _rms(np.linalg.norm(e[:, :2], axis=1)) if e.size else 0.0,
@@ -105,10 +126,10 @@ def summarize(session: Any) -> dict[str, Any]:
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,
         "realtime_factor": sim_time / wall_time if wall_time > 0 else float("inf"),
-        "diverged": bool(diverged),
-        "diverge_reason": session.reason,
-        "stability": why if not diverged else "diverged",
-        "contact_entries": entries,
+        "diverged": v["diverged"],
+        "diverge_reason": v["diverge_reason"],
+        "stability": v["stability"],
+        "contact_entries": v["contact_entries"],
         "controller": session.cfg.controller,
         "scenario": session.cfg.scenario,
         "element": session.cfg.env.element,

@@ -103,3 +103,50 @@ def test_prepare_starts_every_worker_once_per_settings() -> None:
         assert len(sent) == 4
     finally:
         ex.close()
+
+
+class _HeldPool:
+    """A stand-in process pool: records the trials handed to it, finishes them on request."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[float, cf.Future[list[TrialResult]]]] = []
+
+    def submit(self, _fn: object, _sd: object, specs: list, *_a: object) -> cf.Future:
+        fut: cf.Future[list[TrialResult]] = cf.Future()
+        self.sent.append((specs[0][2], fut))
+        return fut
+
+    def finish(self, i: int) -> None:
+        k = self.sent[i][0]
+        self.sent[i][1].set_result([TrialResult(
+            element="mass", value=0.56, k_e=k, passive=True, stable=True, E_c_min=0.0,
+            E_spring_peak=0.0, eps=0.0, diverged=False, reason="", wall_time_s=0.0,
+        )])  # fmt: skip
+
+    def shutdown(self, **_kw: object) -> None:
+        pass
+
+
+def test_a_pool_keeps_a_trial_waiting_per_worker_but_never_a_look_ahead() -> None:
+    ex = LocalExecutor(1, batch=True)
+    ex.workers, pool = 2, _HeldPool()
+    ex.pool = pool  # type: ignore[assignment]
+    s = ZwidthSettings(snapshot=False).resolved()
+    both = frozenset(("passive", "stable"))
+    futs = {
+        k: ex.submit(s, "mass", 0.56, k, both, priority=p)
+        for k, p in ((1.0, 2), (2.0, 1), (3.0, 0.2), (4.0, 0.3), (5.0, 0.4), (6.0, 2))
+    }
+    ex.flush()
+    # two run at once, one waits behind each: the searches, then the check; no look-ahead
+    assert [k for k, _ in pool.sent] == [3.0, 4.0, 5.0, 2.0]
+    ex.flush()
+    assert len(pool.sent) == 4
+    pool.finish(0)  # a worker starts its waiting trial: a look-ahead may only wait for a free one
+    ex.flush()
+    assert len(pool.sent) == 4 and futs[3.0].result().k_e == 3.0
+    pool.finish(1)
+    pool.finish(2)  # one worker free, nothing waiting
+    ex.flush()
+    assert [k for k, _ in pool.sent[4:]] == [1.0]  # the look-ahead, for the free worker only
+    ex.close()

@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from hule_viz.verdicts import judge
+
 from .settings import ZwidthSettings
 from .trial import (
     TrialResult,
@@ -66,7 +68,7 @@ def run_trials(
     outcomes = run_sessions(sessions, threads=threads, mode=mode)
     out = []
     for x, o, (el, v, k, _) in zip(sessions, outcomes, specs, strict=True):
-        r = trial_result(x, x.summary(), el, v, k, o.wall_time_s + setup, o.cpu_s)
+        r = trial_result(x, judge(x), el, v, k, o.wall_time_s + setup, o.cpu_s)
         r.extra["batched"] = float(o.batched)  # 0: the batch ran it serially (o.fallback)
         out.append(r)
     return out
@@ -99,11 +101,15 @@ class TrialQueue:
         self._seq += 1
         return fut
 
-    def take(self, k: int) -> list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]:
-        """Remove and return the ``k`` most urgent trials still wanted (not cancelled)."""
+    def take(
+        self, k: int, below: float = float("inf")
+    ) -> list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]:
+        """Remove and return the ``k`` most urgent trials still wanted (not cancelled), of
+        priority below ``below`` only."""
         self._items = [it for it in self._items if not it[2].cancelled()]
         self._items.sort(key=lambda it: self._rank[id(it[2])])
-        out, self._items = self._items[:k], self._items[k:]
+        n = sum(1 for it in self._items[:k] if self._rank[id(it[2])][0] < below)
+        out, self._items = self._items[:n], self._items[n:]
         for it in out:
             del self._rank[id(it[2])]
         return out

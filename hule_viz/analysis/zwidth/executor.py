@@ -50,6 +50,12 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
+PREQUEUE = 1
+"""Trials a pool keeps waiting per worker beside the one it runs: a search's or a check's
+(never a look-ahead), so that a worker that finishes starts its next trial at once instead of
+after the round trip to the sweep (2-4 ms a trial, ``docs/zwidth.md``, "Handing trials out")."""
+
+
 def _thread_nice() -> int:
     """Nice level of the calling thread (Linux: threads have their own; else the process's)."""
     try:
@@ -170,8 +176,10 @@ class LocalExecutor:
             )
             return
         self._jobs = [j for j in self._jobs if not j.done()]
-        free = self.workers - len(self._jobs)
-        for s, spec, fut in self._queue.take(max(0, free)):
+        taken = self._queue.take(max(0, self.workers - len(self._jobs)))  # free workers: any
+        waiting = max(0, len(self._jobs) + len(taken) - self.workers)  # jobs behind a busy one
+        taken += self._queue.take(max(0, PREQUEUE * self.workers - waiting), below=2.0)
+        for s, spec, fut in taken:
             if not fut.set_running_or_notify_cancel():  # running: no longer cancellable
                 continue
             sd = dataclasses.asdict(s)

@@ -30,6 +30,7 @@ from typing import Any
 
 from hule_viz.config import EnvConfig, SessionConfig
 from hule_viz.errors import ParamError
+from hule_viz.verdicts import judge
 
 from .settings import ELEMENT_PARAM, ZwidthSettings
 
@@ -284,7 +285,8 @@ def decided_early(s: ZwidthSettings, need: frozenset[str]) -> bool:
 
 
 def _run_until_not_passive(session: Any, chunk: int = 10) -> dict[str, Any]:
-    """``session.run()`` that stops once the wall is certainly not passive (fixed eps)."""
+    """``session.run()`` that stops once the wall is certainly not passive (fixed eps); the
+    verdicts (:func:`hule_viz.verdicts.judge`)."""
     T = session.cfg.plant.T
     steps = max(0, round((session.t_end - 1e-9 - session.plant.time) / T + 0.5))
     wall = session.wall
@@ -294,7 +296,7 @@ def _run_until_not_passive(session: Any, chunk: int = 10) -> dict[str, Any]:
         steps -= n
         if wall.E_min < -wall.eps:
             break
-    return dict(session.summary())
+    return judge(session)
 
 
 def trial_session(s: ZwidthSettings, element: str, value: float, k_e: float, base: Any) -> Any:
