@@ -28,8 +28,9 @@ the n deflections z. A copy of the data (a trial's branch, a lockstep state) car
 ``mj_resetData`` clears it all, so the plant writes the parameters again after each reset
 (:func:`write`). The callback is process-wide (MuJoCo has one ``mjcb_passive``) and acts only
 on data that carries the magic number; it reads the ``mjData`` fields through their offsets in
-the C struct, found once per process by :func:`_offsets` (compiled then, without a cache: the
-offsets belong to the MuJoCo library loaded). Without numba (or with its JIT disabled) the same
+the C struct, found once per process by :func:`_offsets`; the offsets belong to the MuJoCo
+library loaded, so the compiled callback is cached on disk per MuJoCo build
+(:mod:`hule_viz.sim.friction_cfunc`). Without numba (or with its JIT disabled) the same
 update runs as a Python callback: correct, only slow.
 """
 
@@ -178,8 +179,18 @@ def _jit_enabled() -> bool:
     return not config.DISABLE_JIT
 
 
+def _cached_or_compiled(off: dict[str, int]) -> Any:
+    """The compiled callback for offsets ``off``: from the disk cache
+    (:mod:`hule_viz.sim.friction_cfunc`), else compiled in memory (:func:`_compiled`)."""
+    from hule_viz.sim import friction_cfunc
+
+    fn = friction_cfunc.load(off)
+    return fn if fn is not None else _compiled(off)
+
+
 def _compiled(off: dict[str, int]) -> Any:
-    """The callback as a C function (numba ``cfunc``) reading the data at offsets ``off``."""
+    """The callback as a C function (numba ``cfunc``) reading the data at offsets ``off``,
+    compiled in memory (the same code as the cached module's)."""
     from numba import carray, cfunc, types
 
     from hule_viz._cptr import address as _addr
@@ -241,6 +252,6 @@ def install() -> None:
             if mujoco.get_mjcb_passive() is not None:
                 raise RuntimeError("another mjcb_passive is installed; the friction needs it")
             off = _offsets()
-            _callback = (_compiled if _jit_enabled() else _interpreted)(off)
+            _callback = (_cached_or_compiled if _jit_enabled() else _interpreted)(off)
             log.debug("friction callback installed (mjData offsets %s)", off)
         mujoco.set_mjcb_passive(_callback.ctypes if hasattr(_callback, "ctypes") else _callback)
