@@ -9,7 +9,9 @@ number of workers. With ``batch`` the trials are queued and run by the lockstep 
 queued trials as one batch; in a pool, one trial per free worker, the most urgent first (a
 search's trial before an interval check, a check before a look-ahead). The engine's fused mode
 costs the same CPU per trial at any batch size (``docs/zwidth.md``), so a worker gains nothing
-by waiting for a batch to fill and every result comes back as soon as its trial ends.
+by waiting for a batch to fill and every result comes back as soon as its trial ends; one
+more search or check trial per worker waits in the pool's queue (:data:`PREQUEUE`), so that a
+worker that finishes does not idle through the round trip to the sweep.
 """
 
 from __future__ import annotations
@@ -169,7 +171,8 @@ class LocalExecutor:
 
     def flush(self) -> None:
         """Run the queued trials (in this process: all, as one batch) or hand the most urgent
-        to the free workers (one trial each)."""
+        to the free workers (one trial each), and up to :data:`PREQUEUE` search or check
+        trials per worker to wait in the pool's queue."""
         if self.pool is None:
             self._queue.flush(
                 1, _no_pool, lambda s, specs: run_trials(s, specs, self.threads, self.mode)
