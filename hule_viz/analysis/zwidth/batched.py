@@ -101,15 +101,11 @@ class TrialQueue:
         self._seq += 1
         return fut
 
-    def take(
-        self, k: int, below: float = float("inf")
-    ) -> list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]:
-        """Remove and return the ``k`` most urgent trials still wanted (not cancelled), of
-        priority below ``below`` only."""
+    def take(self, k: int) -> list[tuple[ZwidthSettings, Spec, cf.Future[TrialResult]]]:
+        """Remove and return the ``k`` most urgent trials still wanted (not cancelled)."""
         self._items = [it for it in self._items if not it[2].cancelled()]
         self._items.sort(key=lambda it: self._rank[id(it[2])])
-        n = sum(1 for it in self._items[:k] if self._rank[id(it[2])][0] < below)
-        out, self._items = self._items[:n], self._items[n:]
+        out, self._items = self._items[:k], self._items[k:]
         for it in out:
             del self._rank[id(it[2])]
         return out

@@ -9,9 +9,7 @@ number of workers. With ``batch`` the trials are queued and run by the lockstep 
 queued trials as one batch; in a pool, one trial per free worker, the most urgent first (a
 search's trial before an interval check, a check before a look-ahead). The engine's fused mode
 costs the same CPU per trial at any batch size (``docs/zwidth.md``), so a worker gains nothing
-by waiting for a batch to fill and every result comes back as soon as its trial ends; one
-more search or check trial per worker waits in the pool's queue (:data:`PREQUEUE`), so that a
-worker that finishes does not idle through the round trip to the sweep.
+by waiting for a batch to fill and every result comes back as soon as its trial ends.
 """
 
 from __future__ import annotations
@@ -50,12 +48,6 @@ class Executor(Protocol):
         ...
 
     def close(self) -> None: ...
-
-
-PREQUEUE = 1
-"""Trials a pool keeps waiting per worker beside the one it runs: a search's or a check's
-(never a look-ahead), so that a worker that finishes starts its next trial at once instead of
-after the round trip to the sweep (2-4 ms a trial, ``docs/zwidth.md``, "Handing trials out")."""
 
 
 def _thread_nice() -> int:
@@ -171,18 +163,15 @@ class LocalExecutor:
 
     def flush(self) -> None:
         """Run the queued trials (in this process: all, as one batch) or hand the most urgent
-        to the free workers (one trial each), and up to :data:`PREQUEUE` search or check
-        trials per worker to wait in the pool's queue."""
+        to the free workers (one trial each)."""
         if self.pool is None:
             self._queue.flush(
                 1, _no_pool, lambda s, specs: run_trials(s, specs, self.threads, self.mode)
             )
             return
         self._jobs = [j for j in self._jobs if not j.done()]
-        taken = self._queue.take(max(0, self.workers - len(self._jobs)))  # free workers: any
-        waiting = max(0, len(self._jobs) + len(taken) - self.workers)  # jobs behind a busy one
-        taken += self._queue.take(max(0, PREQUEUE * self.workers - waiting), below=2.0)
-        for s, spec, fut in taken:
+        free = self.workers - len(self._jobs)
+        for s, spec, fut in self._queue.take(max(0, free)):
             if not fut.set_running_or_notify_cancel():  # running: no longer cancellable
                 continue
             sd = dataclasses.asdict(s)
