@@ -60,8 +60,8 @@ def judge(session: Any) -> dict[str, Any]:
     """The verdicts of a :class:`hule_viz.session.Session` without the tracking figures: the
     keys of :func:`summarize` a Z-width trial reads (``passive``, ``stable``, ``E_c_min`` /
     ``E_c_end`` / ``eps`` [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``stability``,
-    ``contact_entries``), in a tenth of its time (the tracking RMS reads every row of five
-    trace columns)."""
+    ``contact_entries``), in a fifth of its time (the tracking RMS reads every row of five
+    trace columns; ``benchmarks/trial_overhead.py``)."""
     tr = session.trace
     wall = session.wall
     delta_true = tr["delta_true"]
