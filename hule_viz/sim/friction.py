@@ -180,40 +180,13 @@ def _jit_enabled() -> bool:
 
 
 def _cached_or_compiled(off: dict[str, int]) -> Any:
-    """The compiled callback for offsets ``off``: from the disk cache
-    (:mod:`hule_viz.sim.friction_cfunc`), else compiled in memory (:func:`_compiled`)."""
+    """The compiled callback (numba ``cfunc``) reading the data at offsets ``off``: from the
+    disk cache (:mod:`hule_viz.sim.friction_cfunc`), else compiled in memory from the same
+    source."""
     from hule_viz.sim import friction_cfunc
 
     fn = friction_cfunc.load(off)
-    return fn if fn is not None else _compiled(off)
-
-
-def _compiled(off: dict[str, int]) -> Any:
-    """The callback as a C function (numba ``cfunc``) reading the data at offsets ``off``,
-    compiled in memory (the same code as the cached module's)."""
-    from numba import carray, cfunc, types
-
-    from hule_viz._cptr import address as _addr
-    from hule_viz._cptr import as_f64 as _f64
-    from hule_viz._cptr import as_i64 as _i64
-
-    o_qvel, o_qfrc, o_ud, o_time = off["qvel"], off["qfrc_passive"], off["userdata"], off["time"]
-    magic = MAGIC
-
-    @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
-    def passive(m, d):  # type: ignore[no-untyped-def]
-        base = _addr(d)
-        ud_addr = _i64(base + o_ud)[0]
-        if ud_addr == 0 or _i64(ud_addr)[0] != magic:
-            return
-        head = carray(_f64(ud_addr), (HEAD,))
-        n, nv = int(head[1]), int(head[3])
-        ud = carray(_f64(ud_addr), (HEAD + (_PARAMS + 1) * n,))
-        qvel = carray(_f64(_i64(base + o_qvel)[0]), (nv,))
-        qfrc = carray(_f64(_i64(base + o_qfrc)[0]), (nv,))
-        lugre_update(ud, qvel, qfrc, _f64(base + o_time)[0])
-
-    return passive
+    return fn if fn is not None else friction_cfunc.in_memory(off)
 
 
 def _interpreted(off: dict[str, int]) -> Any:

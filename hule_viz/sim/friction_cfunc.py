@@ -12,7 +12,7 @@ by a hash of the offsets, the MuJoCo and numba versions and the source of the co
 notice a change of a function the cached code calls); numba caches its machine code beside it,
 and every later process loads it. The file is written whole (a temporary file renamed), so a
 process never imports a half-written one. Where the cache cannot be written, :func:`load`
-returns None and the caller compiles in memory as before.
+returns None and the caller compiles the same source in memory (:func:`in_memory`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load", "module_path"]
+__all__ = ["in_memory", "load", "module_path", "source"]
 
 FIELDS = ("qvel", "qfrc_passive", "userdata", "time")
 """The ``mjData`` fields whose offsets the callback reads."""
@@ -48,7 +48,7 @@ O_UD = {userdata}
 O_TIME = {time}
 
 
-@cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache=True)
+@cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache={cache})
 def passive(m, d):
     base = _addr(d)
     ud_addr = _i64(base + O_UD)[0]
@@ -85,8 +85,20 @@ def module_path(off: dict[str, int]) -> Path:
     return cache_dir("friction") / f"lugre_cb_{_key(off)}.py"
 
 
+def source(off: dict[str, int], cache: bool = True) -> str:
+    """The callback module's source for mjData offsets ``off`` (``cache``: numba's cache on)."""
+    return _TEMPLATE.format(offsets=off, cache=bool(cache), **{k: int(off[k]) for k in FIELDS})
+
+
+def in_memory(off: dict[str, int]) -> Any:
+    """The callback compiled in memory, not cached (where the disk cache cannot be used)."""
+    namespace: dict[str, Any] = {"__name__": "hule_viz_friction_cb_in_memory"}
+    exec(compile(source(off, cache=False), "<friction callback>", "exec"), namespace)
+    return namespace["passive"]
+
+
 def _write(path: Path, off: dict[str, int]) -> None:
-    text = _TEMPLATE.format(offsets=off, **{k: int(off[k]) for k in FIELDS})
+    text = source(off)
     if path.exists() and path.read_text() == text:
         return
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
