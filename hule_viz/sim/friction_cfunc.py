@@ -4,7 +4,7 @@ The LuGre callback (:mod:`hule_viz.sim.friction`) reads ``mjData`` through the b
 its fields in the C struct, which belong to the MuJoCo library loaded, so they are constants
 of its machine code. numba's cache keys a function by its source file, not by the values a
 closure captures, so a closure over the offsets cannot be cached (another MuJoCo build would
-load code with the wrong offsets) and compiling it cost 0.3-0.4 s in every process that built a
+load code with the wrong offsets) and compiling it cost 0.15-0.4 s in every process that built a
 plant with friction. Here the callback is written out as a small module with the offsets as
 literals, in the user cache (:func:`hule_viz.resources.cache_dir`, folder ``friction``), named
 by a hash of the offsets, the MuJoCo and numba versions and the source of the code it runs
