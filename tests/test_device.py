@@ -273,34 +273,3 @@ def test_a_very_stiff_transmission_is_the_rigid_plant() -> None:
     soft = ee_after(PlantConfig(k_j=3000.0, c_j=2.0))
     assert np.abs(stiff - rigid).max() < 2e-4
     assert np.abs(soft - rigid).max() > 5 * np.abs(stiff - rigid).max()
-
-
-_FALLBACK_RUN = """
-import numpy as np
-from hule_viz.model import load_model
-from hule_viz.plant_config import PlantConfig
-from hule_viz.sim.plant import Plant
-p = Plant(load_model("paddle"), PlantConfig(counts_per_rev=0, f_coulomb=0.0005))
-for _ in range(50):
-    p.sample()
-    p.advance(np.array([0.3]))
-print(repr(float(p.d.userdata[-1])), repr(float(p.d.qvel[0])))
-"""
-
-
-def test_the_python_friction_callback_equals_the_compiled_one() -> None:
-    """Without numba's JIT the callback runs in Python (slow): the same numbers to the bit."""
-    import os
-    import subprocess
-    import sys
-
-    out = {}
-    for jit in ("0", "1"):
-        env = {**os.environ, "NUMBA_DISABLE_JIT": jit}
-        run = subprocess.run(
-            [sys.executable, "-c", _FALLBACK_RUN], env=env, capture_output=True, text=True,
-            timeout=300, check=True,
-        )  # fmt: skip
-        out[jit] = run.stdout.split()
-    assert out["0"] == out["1"]
-    assert float(out["0"][0]) > 0.0  # the bristles hold the push

@@ -1,9 +1,9 @@
-"""The friction callback's machine code is kept on disk per MuJoCo build and reused.
+"""The friction callback's builds step the same numbers: compiled and kept on disk per MuJoCo
+build, loaded from there, compiled in memory, and in Python without numba's JIT.
 
 Each run is its own process (MuJoCo has one passive-force callback per process), with the
 project's cache in a temporary folder: the first compiles and stores the callback, the second
-loads it (numba's cache hit), and one whose cache cannot be written compiles in memory. All
-three step the same numbers.
+loads it (numba's cache hit), and one whose cache cannot be written compiles in memory.
 """
 
 from __future__ import annotations
@@ -28,8 +28,12 @@ print(repr(float(p.d.userdata[-1])), repr(float(p.d.qvel[0])))
 """
 
 
-def _run(cache: Path) -> tuple[int, list[str]]:
-    env = {**os.environ, "HULE_VIZ_CACHE": str(cache)}
+def _run(cache: Path, jit: bool = True) -> tuple[int, list[str]]:
+    env = {
+        **os.environ,
+        "HULE_VIZ_CACHE": str(cache),
+        "NUMBA_DISABLE_JIT": "0" if jit else "1",
+    }
     run = subprocess.run(
         [sys.executable, "-c", _RUN], env=env, capture_output=True, text=True, timeout=300,
         check=True,
@@ -51,3 +55,10 @@ def test_the_callback_is_compiled_once_then_loaded_and_steps_the_same(tmp_path: 
     assert memory[0] == 0
     assert first[1] == again[1] == memory[1]
     assert float(first[1][0]) > 0.0  # the bristles hold the push
+
+
+def test_the_python_friction_callback_equals_the_compiled_one(tmp_path: Path) -> None:
+    """Without numba's JIT the callback runs in Python (slow): the same numbers to the bit."""
+    python, compiled = (_run(tmp_path / "cache", jit)[1] for jit in (False, True))
+    assert python == compiled
+    assert float(python[0]) > 0.0  # the bristles hold the push
