@@ -26,6 +26,7 @@ from hule_viz.params import live_params, validate_param
 
 __all__ = [
     "COMMAND_KINDS",
+    "TIME_SCALE_RANGE",
     "Command",
     "Pause",
     "Play",
@@ -36,6 +37,7 @@ __all__ = [
     "SetOptions",
     "SetParams",
     "Step",
+    "check_time_scale",
     "command_from_dict",
     "command_kind",
     "command_payload",
@@ -102,6 +104,9 @@ class SetOptions:
     ``scenario`` resets, ``controller`` switches in place, ``model``, ``plant`` (a profile) and
     ``plant_set`` (plant field overrides) rebuild the session from its configuration (the
     trace starts again). ``loop_scenario`` (live runtime only): start again at the end.
+    ``time_scale`` (live runtime only): simulated time per wall-clock time, in
+    :data:`TIME_SCALE_RANGE` (1 = real time, 0.05 = twenty times slower); the control steps
+    are the same at any scale, only the wall clock between them changes.
     """
 
     scenario: str | None = None
@@ -110,10 +115,32 @@ class SetOptions:
     plant: str | None = None
     plant_set: Mapping[str, Any] | None = None
     loop_scenario: bool | None = None
+    time_scale: float | None = None
 
     def rebuilds(self) -> bool:
         """True when applying it needs a new session (model or plant changed)."""
         return self.model is not None or self.plant is not None or self.plant_set is not None
+
+
+TIME_SCALE_RANGE: tuple[float, float] = (0.01, 1.0)
+"""Valid live time scales (simulated seconds per wall-clock second)."""
+
+
+def check_time_scale(value: Any) -> float:
+    """``value`` as a time scale in :data:`TIME_SCALE_RANGE`.
+
+    Raises:
+        ParamError: not a finite number in the range (the message gives the range).
+    """
+    lo, hi = TIME_SCALE_RANGE
+    if not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, bool):
+        raise ParamError("time_scale", f"must be a number in [{lo:g}, {hi:g}], got {value!r}")
+    x = float(value)
+    if not (lo <= x <= hi):  # NaN fails too
+        raise ParamError(
+            "time_scale", f"{value!r} out of range [{lo:g}, {hi:g}] (simulated s per wall s)"
+        )
+    return x
 
 
 Command = SetParams | Reset | SetHandTarget | Step | RunFor | Play | Pause | SetOptions
@@ -174,7 +201,10 @@ def _hand_target(payload: Mapping[str, Any]) -> SetHandTarget:
 
 
 def _options(payload: Mapping[str, Any]) -> SetOptions:
-    clean = {k: None if v is None else validate_param(k, v) for k, v in payload.items()}
+    clean = {
+        k: None if v is None else check_time_scale(v) if k == "time_scale" else validate_param(k, v)
+        for k, v in payload.items()
+    }
     controller = clean.get("controller")
     if controller is not None:
         _check_controller(str(controller))

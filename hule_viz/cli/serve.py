@@ -8,6 +8,7 @@ import signal
 from typing import Any
 
 from hule_viz.cli.common import add_plant_args, plant_config
+from hule_viz.commands import check_time_scale
 from hule_viz.config import SessionConfig
 from hule_viz.errors import ParamError
 
@@ -34,6 +35,13 @@ def register(sub: Any) -> None:
         type=int,
         default=4,
         help="most sandboxes at once with --per-client, range [1, 64] (default 4)",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="simulated time per wall-clock time of the live session, range [0.01, 1] "
+        "(default 1: real time; 0.05: twenty times slower, the same control steps)",
     )
     add_plant_args(p)
     p.add_argument("--json", action="store_true")
@@ -67,6 +75,7 @@ def cli_serve(args: argparse.Namespace) -> int:
     cfg = _base_config(args)  # ParamError: exit 2, before any server starts
     if not 1 <= args.max_clients <= 64:
         raise ParamError("max_clients", f"{args.max_clients} out of range [1, 64]")
+    time_scale = check_time_scale(getattr(args, "time_scale", 1.0))  # ParamError: exit 2
     app = ServeApp(
         args.host,
         args.port,
@@ -74,6 +83,7 @@ def cli_serve(args: argparse.Namespace) -> int:
         session=Session(cfg, live=True),
         per_client=args.per_client,
         max_clients=args.max_clients,
+        runtime_kw={"time_scale": time_scale},
     )
     app.start()
     info = {

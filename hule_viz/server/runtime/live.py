@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from hule_viz.commands import Command, command_to_dict, parse_command
+from hule_viz.commands import Command, check_time_scale, command_to_dict, parse_command
 from hule_viz.errors import ParamError
 from hule_viz.server.runtime.child import child_main, receive
 from hule_viz.server.runtime.loop import HandIntent, RuntimeLoop
@@ -122,6 +122,9 @@ class LiveRuntime:
             ``session`` object left in this process is its state at :meth:`start`; the live
             one is in the child. A stopped process runtime cannot be started again.
         rt_priority: SCHED_FIFO priority asked for the loop when ``realtime`` (0 = do not ask).
+        time_scale: simulated time per wall-clock time when ``realtime``, in
+            :data:`hule_viz.commands.TIME_SCALE_RANGE` (1: real time; 0.05: twenty times
+            slower); ``set_options`` changes it live.
     """
 
     def __init__(
@@ -135,6 +138,7 @@ class LiveRuntime:
         max_lag: float = 0.05,
         process: bool | None = None,
         rt_priority: int = 10,
+        time_scale: float = 1.0,
     ) -> None:
         if not (1.0 <= publish_hz <= 1000.0):
             raise ParamError("publish_hz", f"{publish_hz:g} Hz out of range [1, 1000]")
@@ -158,6 +162,7 @@ class LiveRuntime:
             realtime=realtime, publish_hz=self.publish_hz, max_lag=self.max_lag,
             paused=bool(start_paused), loop_scenario=bool(loop_scenario),
             rt_priority=self.rt_priority, process=self.process,
+            time_scale=check_time_scale(time_scale),
         )  # fmt: skip
         self.model = copy.deepcopy(session.plant.visual)
         """A copy of the plant's visual MjModel for readers (static geometry: geoms, lights;
@@ -337,8 +342,9 @@ class LiveRuntime:
         Kinds: ``set_params`` (live parameters by name), ``play``, ``pause``, ``reset``,
         ``step`` (``n`` control steps, default 1), ``set_hand_target`` (``target`` (x, y, z)
         [m] or None, ``stiffness`` [N/m]), ``run_for`` (``duration`` [s], fast-forward),
-        ``set_options`` (``loop_scenario``: bool; ``scenario``, ``controller``; ``plant``,
-        ``plant_set``: a new plant, the session rebuilt).
+        ``set_options`` (``loop_scenario``: bool; ``time_scale``: simulated time per
+        wall-clock time; ``scenario``, ``controller``; ``model``, ``plant``, ``plant_set``: a
+        new model or plant, the session rebuilt).
 
         Raises:
             ParamError: unknown kind or invalid payload (checked here, in the caller's thread).
@@ -397,7 +403,7 @@ class LiveRuntime:
         ``priority``, ``lateness_median_ms``, ``lateness_p99_ms``, ``lateness_max_ms`` (over
         the last 10 000 ticks), ``step_ms`` (median compute time of one control step),
         ``dropped_s`` (wall-clock time not simulated because the loop fell too far behind),
-        ``steps`` (since the last reset), ``loop_scenario``, ``hand_target`` [m],
+        ``steps`` (since the last reset), ``loop_scenario``, ``time_scale``, ``hand_target`` [m],
         ``hand_stiffness`` [N/m].
         """
         st = dict(self._state)

@@ -2,8 +2,11 @@
 
 Time keeping
 ------------
-Control tick k is due at wall-clock time ``t_anchor + k T`` (T = 1 ms, the session's control
-period); the anchor is set when the session starts playing. The loop sleeps (it never spins)
+Control tick k is due at wall-clock time ``t_anchor + k T / s`` (T = 1 ms, the session's
+control period; s the time scale, simulated time per wall-clock time, in (0, 1]: 1 is real
+time, 0.05 twenty times slower); the anchor is set when the session starts playing and again
+when the scale changes. The scale changes only when the steps happen on the wall clock, never
+what a step computes: the steps are the same numbers at any scale. The loop sleeps (it never spins)
 until the next tick is due, wakes, and runs every tick whose due time has passed, one control
 step each, back to back. **Lateness** of tick k is ``perf_counter()`` at the start of its
 computation minus its due time [ms]: the delay with which the controller "sampled" the device
@@ -16,7 +19,8 @@ time elapsed, over the last second.
 
 Commands (:mod:`hule_viz.commands`) arrive on :attr:`RuntimeLoop.queue` as ``(cid, command)``
 (validated by the caller; in a process runtime as their wire form) and are applied between
-control steps: the clock's own (``Play``, ``Pause``, ``SetOptions.loop_scenario``) here, every
+control steps: the clock's own (``Play``, ``Pause``, ``SetOptions.loop_scenario`` and
+``SetOptions.time_scale``) here, every
 other with :meth:`Session.apply`. The trace rows reach the shared ring through the trace's
 subscription, whoever steps the session. Results and published state leave through a
 :class:`Sink`: directly in a thread runtime, through a pipe in a process runtime.
@@ -40,6 +44,7 @@ from hule_viz.commands import (
     Pause,
     Play,
     SetOptions,
+    check_time_scale,
     command_from_dict,
     command_kind,
     command_payload,
@@ -96,6 +101,8 @@ class RuntimeLoop:
         loop_scenario: restart the scenario when simulated time passes ``t_end``.
         rt_priority: SCHED_FIFO priority asked for when ``realtime`` (0: do not ask).
         process: the loop runs in a child process (reported in the state).
+        time_scale: simulated time per wall-clock time when ``realtime``
+            (:data:`hule_viz.commands.TIME_SCALE_RANGE`).
     """
 
     def __init__(
@@ -112,6 +119,7 @@ class RuntimeLoop:
         loop_scenario: bool,
         rt_priority: int,
         process: bool,
+        time_scale: float = 1.0,
     ) -> None:
         self.session = session
         self.rows = rows
@@ -126,6 +134,8 @@ class RuntimeLoop:
         self.priority = "normal"
         self.paused = paused
         self.loop_scenario = loop_scenario
+        self.time_scale = check_time_scale(time_scale)
+        self._rescaled = False  # the time scale changed: anchor the clock again
         self.steps = 0  # control steps since the last reset
         self.total_steps = 0
         self.dropped_s = 0.0
@@ -182,7 +192,8 @@ class RuntimeLoop:
             self._unsubscribe = lambda: None
 
     def _loop(self) -> None:
-        session, T = self.session, self.T
+        session = self.session
+        T = self.T / self.time_scale  # wall-clock time per control tick [s]
         perf = time.perf_counter
         publish_dt = self.publish_dt
         next_pub = perf()
@@ -196,9 +207,10 @@ class RuntimeLoop:
             if applied:
                 self.publish()
                 next_pub = perf() + publish_dt
-                if self._new_episode:
-                    # a reset or a rebuilt plant starts at t = 0: the clock starts again (the
-                    # time a rebuild took is not lateness, nor time to catch up)
+                if self._new_episode or self._rescaled:
+                    # a reset or a rebuilt plant starts at t = 0, a new scale ticks at another
+                    # rate: the clock starts again (the time a rebuild took is not lateness,
+                    # nor time to catch up)
                     was_running = False
             if not running:
                 was_running = False
@@ -215,7 +227,8 @@ class RuntimeLoop:
                 continue
             if not was_running:  # (re)start the wall clock
                 anchor, k = perf(), 0
-                self._new_episode = False
+                T = self.T / self.time_scale
+                self._new_episode = self._rescaled = False
                 self._rtf_hist = [(anchor, session.plant.time)]
                 was_running = True
             if self.realtime:
@@ -313,7 +326,7 @@ class RuntimeLoop:
                 "T", f"the live loop's control period is fixed at {self.T:g} s while it runs"
             )
         out: dict[str, Any] = {}
-        rest = dataclasses.replace(cmd, loop_scenario=None, model=None)
+        rest = dataclasses.replace(cmd, loop_scenario=None, model=None, time_scale=None)
         if rest != SetOptions():
             trace = s.trace
             out = s.apply(rest)
@@ -327,6 +340,12 @@ class RuntimeLoop:
         if cmd.loop_scenario is not None:
             self.loop_scenario = cmd.loop_scenario
             out = {**out, "loop_scenario": cmd.loop_scenario}
+        if cmd.time_scale is not None:
+            if cmd.time_scale != self.time_scale:
+                self.time_scale = cmd.time_scale
+                self._rescaled = True
+                self._rtf_hist = [(time.perf_counter(), float(s.plant.time))]
+            out = {**out, "time_scale": self.time_scale}
         return out
 
     def _refresh(self) -> None:

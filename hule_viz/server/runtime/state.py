@@ -66,6 +66,7 @@ def make_state(loop: RuntimeLoop, rtf: float) -> dict[str, Any]:
         "dropped_s": float(loop.dropped_s),
         "steps": loop.steps,
         "loop_scenario": loop.loop_scenario,
+        "time_scale": loop.time_scale,
         "hand_target": intent.target,
         "hand_stiffness": intent.stiffness,
     }
