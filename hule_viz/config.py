@@ -5,7 +5,9 @@ the paper gives a number, and a documented assumption otherwise.
 
 :func:`apply_params` and :func:`params_of` are the one mapping between the parameter table's
 names (:data:`hule_viz.params.TABLE`, each with its ``path`` in :class:`SessionConfig`) and a
-configuration; the command line, the HTTP API, the live loop and recordings all use them.
+configuration; the command line, the HTTP API, the live loop and recordings all use them. The
+choice types (:data:`~hule_viz.params.Element`, :data:`~hule_viz.params.Scenario`,
+:data:`~hule_viz.params.ModelName`) are the table's, so each choice list is written once.
 """
 
 from __future__ import annotations
@@ -15,11 +17,19 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
-from hule_viz.params import TABLE, ParamError, validate_param, validate_params
+from hule_viz.params import (
+    TABLE,
+    Element,
+    ModelName,
+    ParamError,
+    Scenario,
+    validate_param,
+    validate_params,
+)
 from hule_viz.plant_config import PLANT_PROFILES, PlantConfig, make_plant_config, plant_fields
 
 __all__ = [
@@ -34,10 +44,6 @@ __all__ = [
     "plant_overrides",
     "set_param",
 ]
-
-Element = Literal["none", "damping", "mass", "tdpa"]
-Scenario = Literal["wall", "square", "free"]
-ControllerName = Literal["vdc", "impedance", "nabic", "mfai"]
 
 
 def _diag(*v: float) -> np.ndarray:
@@ -116,9 +122,11 @@ class VdcGains:
 class SessionConfig:
     """One experiment. ``validate()`` raises :class:`ParamError` naming the bad field."""
 
-    model: Literal["hule7", "paddle"] = "hule7"
+    model: ModelName = "hule7"
     scenario: Scenario = "wall"
-    controller: ControllerName = "vdc"
+    controller: str = "vdc"
+    """A registered controller (:func:`hule_viz.control.controller_names`; ``hule-viz
+    controllers`` lists them)."""
     t_f: float = 5.0
     """Duration of one 5th-order trajectory segment [s]."""
     t_reg: float = 1.0

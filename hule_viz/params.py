@@ -5,7 +5,9 @@ command line's flags (``hule_viz.cli.common.add_session_args``), the mapping to 
 configuration (:func:`hule_viz.config.apply_params`, :func:`hule_viz.config.params_of`), the
 live-parameter list (:func:`live_params`), the command model (:mod:`hule_viz.commands`) and
 the schemas the HTTP API and the page build their fields and sliders from
-(:func:`param_schema`). Adding a parameter means adding one :class:`ParamSpec` here.
+(:func:`param_schema`). Adding a parameter means adding one :class:`ParamSpec` here. The
+``controller`` parameter's choices are the controller registry's names
+(:mod:`hule_viz.control.registry`), kept current when a controller is registered.
 
 The paper's symbols are used as names: ``k_e`` (wall stiffness, eq. 28), ``b_e`` (virtual
 damping, eq. 31 n = 2), ``m_d`` (varying virtual mass, eq. 29), ``K_d`` and ``B_d`` (the desired
@@ -20,29 +22,42 @@ there.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
+from hule_viz.control.registry import controller_names, on_registry_change
 from hule_viz.errors import ParamError
 from hule_viz.plant_config import PLANT_PROFILES, make_plant_config, plant_fields
 
 __all__ = [
-    "CHOICES",
     "HAND_TARGET_LIMIT",
-    "PARAMS",
     "TABLE",
+    "Element",
+    "ModelName",
     "ParamError",
     "ParamSpec",
+    "Scenario",
     "live_params",
     "param_schema",
     "plant_spec",
     "validate_param",
     "validate_params",
 ]
+
+Element = Literal["none", "damping", "mass", "tdpa"]
+"""Damping element of the virtual wall: none, damping b_e (eq. 31, n = 2), varying mass m_d
+(eq. 29), or the TDPA passivity controller (the ``element`` parameter's choices)."""
+
+Scenario = Literal["wall", "square", "free"]
+"""The scenario (the ``scenario`` parameter's choices)."""
+
+ModelName = Literal["hule7", "paddle"]
+"""The MJCF model (the ``model`` parameter's choices; :data:`hule_viz.model.MODEL_NAMES`)."""
 
 Kind = Literal["float", "int", "vector", "choice", "bool", "profile", "overrides"]
 """How a value is checked: a number, an integer, a fixed-length vector, one of ``choices``,
@@ -148,7 +163,7 @@ _SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("k_e", "N/m", 0.0, 1e5, doc="virtual wall stiffness (eq. 28)", path="env.k_e",
               flags=("--ke",), live=True),
     ParamSpec("element", doc="damping element of the wall (none, damping b_e, varying mass m_d, "
-              "tdpa)", kind="choice", choices=("none", "damping", "mass", "tdpa"),
+              "tdpa)", kind="choice", choices=get_args(Element),
               path="env.element", flags=("--element",), live=True),
     ParamSpec("b_e", "Ns/m", 0.0, 500.0, doc="virtual damping (eq. 31, n = 2)", path="env.b_e",
               flags=("--be",), live=True),
@@ -181,12 +196,13 @@ _SPECS: tuple[ParamSpec, ...] = (
     # --- what the session is made of
     ParamSpec("scenario", doc="wall: approach into a wall (Fig. 3-4); square: the square path "
               "of Fig. 5-7 with a wall in z; free: the square path without a wall",
-              kind="choice", choices=("wall", "square", "free"), path="scenario",
+              kind="choice", choices=get_args(Scenario), path="scenario",
               flags=("--scenario",), live=True, effect="resets"),
-    ParamSpec("controller", doc="vdc (the paper's), impedance (classical), nabic, mfai",
-              kind="choice", choices=("vdc", "impedance", "nabic", "mfai"), path="controller",
+    ParamSpec("controller", doc="the controller: vdc is the paper's, impedance the classical "
+              "baseline (hule-viz controllers lists each with its package)",
+              kind="choice", choices=controller_names(), path="controller",
               flags=("--controller",), live=True, effect="switches"),
-    ParamSpec("model", doc="MJCF model", kind="choice", choices=("hule7", "paddle"),
+    ParamSpec("model", doc="MJCF model", kind="choice", choices=get_args(ModelName),
               path="model", flags=("--model",), effect="rebuild"),
     ParamSpec("plant", doc="plant profile", kind="profile", choices=tuple(PLANT_PROFILES),
               path="plant.profile", flags=("--plant",), effect="rebuild"),
@@ -213,15 +229,13 @@ _SPECS: tuple[ParamSpec, ...] = (
 TABLE: dict[str, ParamSpec] = {spec.name: spec for spec in _SPECS}
 """Every parameter by name, in the order ``--help`` and the schemas list them."""
 
-PARAMS: dict[str, ParamSpec] = {
-    n: s for n, s in TABLE.items() if s.kind in ("float", "int", "vector") and s.path
-}
-"""The numeric configuration parameters (compatibility view of :data:`TABLE`)."""
 
-CHOICES: dict[str, tuple[str, ...]] = {
-    n: s.choices for n, s in TABLE.items() if s.kind in ("choice", "profile")
-}
-"""The choice parameters' valid values (compatibility view of :data:`TABLE`)."""
+def _refresh_controller_choices() -> None:
+    """Set the ``controller`` parameter's choices from the controller registry."""
+    TABLE["controller"] = dataclasses.replace(TABLE["controller"], choices=controller_names())
+
+
+on_registry_change(_refresh_controller_choices)
 
 
 def live_params() -> tuple[str, ...]:

@@ -15,34 +15,17 @@ written).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
-import pinocchio as pin
 
-from hule_viz.errors import ParamError
 from hule_viz.sim.trajectory import Reference
 
-__all__ = ["Controller", "Kinematics", "Measurement", "UnknownController"]
+if TYPE_CHECKING:
+    import pinocchio as pin
 
-
-class UnknownController(ParamError):
-    """A controller name that is not registered: a :class:`ParamError` on ``controller``.
-
-    ``controller`` is the name asked for, ``valid`` the registered names (in the message too).
-    """
-
-    def __init__(self, controller: str, valid: Sequence[str]) -> None:
-        self.controller = controller
-        self.valid = tuple(valid)
-        super().__init__(
-            "controller", f"unknown controller {controller!r}; valid names: {', '.join(self.valid)}"
-        )
-
-    def __reduce__(self) -> tuple[type, tuple[str, tuple[str, ...]]]:  # type: ignore[override]
-        return (UnknownController, (self.controller, self.valid))
+__all__ = ["Controller", "Kinematics", "Measurement"]
 
 
 @dataclass(slots=True)
@@ -71,9 +54,16 @@ class Measurement:
 
 @runtime_checkable
 class Controller(Protocol):
-    """A torque controller running at the control rate."""
+    """A torque controller running at the control rate.
+
+    A class that subclasses this protocol inherits working defaults for everything but
+    :meth:`compute`: no state to reset, no live parameters, no telemetry, no trace channels.
+    Register it with :func:`hule_viz.register_controller` or the entry-point group
+    ``hule_viz.controllers`` (docs/controllers.md).
+    """
 
     name: str
+    """The registered name (``--controller NAME``)."""
 
     def reset(self, meas: Measurement) -> None:
         """Initialise internal states (integrators, estimates) at the first sample."""
@@ -87,19 +77,33 @@ class Controller(Protocol):
 
     def telemetry(self) -> dict[str, Any]:
         """Quantities worth logging or showing (names to floats or arrays)."""
-        ...
+        return {}
 
     def channels(self) -> tuple[str, ...]:
         """Trace channels this controller records per step, fixed after construction
         (:mod:`hule_viz.control.telemetry`; may be empty)."""
-        ...
+        return ()
 
     def channel_doc(self) -> dict[str, str]:
         """``{channel: "[unit] meaning"}`` for :meth:`channels`."""
-        ...
+        return {}
 
     def write_channels(self, out: np.ndarray) -> None:
         """Fill ``out[:len(channels())]`` with this step's values (after :meth:`compute`)."""
+
+
+_PIN: Any = None
+
+
+def _pinocchio() -> Any:
+    """The ``pinocchio`` module, imported on first use (the registry and the parameter table
+    import this module without needing it)."""
+    global _PIN
+    if _PIN is None:
+        import pinocchio
+
+        _PIN = pinocchio
+    return _PIN
 
 
 class Kinematics:
@@ -114,7 +118,7 @@ class Kinematics:
 
     def update(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x (3,), R (3, 3), J (6, n)) at q; J is LOCAL_WORLD_ALIGNED, linear first."""
-        m, d = self.model, self.data
+        m, d, pin = self.model, self.data, _pinocchio()
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacement(m, d, self.fid)
         J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
