@@ -55,7 +55,7 @@ def _f(v, nd=3) -> str:
 
 CHANNELS = ("f_c", "delta", "delta_true", "v", "a", "imp_res", "vpf_tip",
             *(f"tau{i}" for i in range(7)), *(f"q{i}" for i in range(7)),
-            *(f"m_hat_{i}" for i in range(1, 8)), "E_hat")  # fmt: skip
+            *(f"m_hat_{i}" for i in range(1, 8)), "E_meas")  # fmt: skip
 
 
 def growth_order(trace: Path, window: float = 0.01, factor: float = 10.0) -> dict:

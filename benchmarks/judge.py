@@ -434,10 +434,10 @@ def spot(work: Path, reuse: bool) -> dict:
     if tr.exists():
         c = _read_trace(tr)
         t0 = c["t"][np.nonzero(c["f_c"] > 0)[0][0]]
-        neg = np.nonzero((c["t"] >= t0) & (c["E_hat"] < 0))[0]
+        neg = np.nonzero((c["t"] >= t0) & (c["E_meas"] < 0))[0]
         act = np.nonzero((c["t"] >= t0) & (c["f_damp"] != 0))[0]
         print(
-            f"\nable tdpa at 2500 N/m: E_hat first < 0 at "
+            f"\nable tdpa at 2500 N/m: E_meas first < 0 at "
             f"{1e3 * (c['t'][neg[0]] - t0):.0f} ms after "
             f"contact, TDPA force first non-zero at {1e3 * (c['t'][act[0]] - t0):.0f} ms"
             if len(neg) and len(act)

@@ -204,6 +204,29 @@ class PlantConfig:
         "calibration; data sheet).",
     )  # fmt: skip
     noise_seed: int = _f(0, "", 0, 2**31 - 1, "Seed of the sensor noise (force, accelerometer).")
+    f_cut: float = _f(
+        60.0, "N", 0.0, 1000.0,
+        "Safety layer: handle force limit; a commanded contact force above it cuts the drives "
+        "(latched until a reset; docs/device.md, 'Safety layer'). Assumption: below the 140 N "
+        "quasi-static limit for the hand and palm of ISO/TS 15066.", lo_open=True,
+    )  # fmt: skip
+    qd_cut: float = _f(
+        10.0, "rad/s", 0.0, 100.0,
+        "Safety layer: joint speed limit on the encoder velocity ([m/s] on a slide joint). "
+        "Assumption: about 5x the 1.8 rad/s that ABLE's published 1 m/s Cartesian speed means "
+        "at the hand of a 0.55 m arm, and above the rotor transients of a hard pull on the "
+        "handle (docs/device.md).", lo_open=True,
+    )  # fmt: skip
+    t_sat_cut: float = _f(
+        0.05, "s", 0.001, 10.0,
+        "Safety layer: time a drive may stay at its torque limit before the cut (a drive's "
+        "I^2 t protection in its simplest form; assumption, docs/device.md).",
+    )  # fmt: skip
+    b_brake: float = _f(
+        2.0, "N m s/rad", 0.0, 100.0,
+        "Dynamic brake of a cut drive (shorted windings) for a 60 N m joint, scaled by torque "
+        "limit ([N s/m] on a slide joint). Assumption (docs/device.md).",
+    )  # fmt: skip
 
     def validate(self) -> None:
         """Raise :class:`ParamError` naming the first invalid field and its valid range."""

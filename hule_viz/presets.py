@@ -41,8 +41,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-EXPECT_KEYS: tuple[str, ...] = ("passive", "stable", "diverged")
-"""Keys a preset's ``expect`` may hold (booleans of :meth:`Session.summary`)."""
+EXPECT_KEYS: tuple[str, ...] = ("passive", "passive_measured", "stable", "diverged", "safety_cut")
+"""Keys a preset's ``expect`` may hold (booleans of :meth:`Session.summary`; ``safety_cut``:
+whether the device's safety layer cut the drives)."""
 
 _ENV_PARAMS = ("k_e", "b_e", "m_d", "element")
 _IMPEDANCE_PARAMS = ("K_d", "B_d", "f_d")

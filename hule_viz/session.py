@@ -8,10 +8,15 @@ headless caller). Each :meth:`step` is one control period T:
 3. the virtual wall computes its force from that sampled pose (eq. 28-32);
 4. the controller computes torques from the measurement and the reference;
 5. the plant holds the torques for T (ZOH) while MuJoCo integrates ``substeps`` steps;
-6. the wall's energy E_c (eq. 27) is advanced with the true penetration; the trace records.
+6. the wall's energy E_c (eq. 27) is advanced with the true penetration; the trace records
+   it beside E_meas, the same integral on the measured penetration (what the device sees);
+7. the device's safety layer (:mod:`hule_viz.sim.safety`) checks the row: past its limits it
+   latches a cut (drives off and braked, the wall silent, ``safety_cut`` says when and why) and
+   the session runs on; :meth:`reset` re-arms it (a Z-width trial: :attr:`stop_on_cut`).
 
-A diverging simulation is caught within the step that diverged: the session stops, reports
-``diverged`` with the reason, and :meth:`reset` recovers it.
+A genuine numerical failure (a non-finite state, torque or energy) is caught within the step
+that diverged: the session stops, reports ``diverged`` with the reason, and :meth:`reset`
+recovers it.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from hule_viz.model import RobotModel, load_model
 from hule_viz.params import TABLE, ParamError, live_params, validate_param
 from hule_viz.sim.environment import VirtualWall
 from hule_viz.sim.plant import Divergence, Plant
+from hule_viz.sim.safety import SafetyLayer
 from hule_viz.sim.trajectory import (
     CartesianPath,
     JointSegment,
@@ -54,9 +60,9 @@ from hule_viz.sim.trajectory import (
     wall_approach_path,
 )
 from hule_viz.trace import Trace
-from hule_viz.verdicts import summarize
+from hule_viz.verdicts import session_status, summarize
 
-__all__ = ["LIVE_PARAMS", "SCENARIO_GEOMETRY", "Session", "Snapshot", "session_status"]
+__all__ = ["SCENARIO_GEOMETRY", "Session", "Snapshot", "session_status"]
 
 log = logging.getLogger(__name__)
 
@@ -69,10 +75,6 @@ SCENARIO_GEOMETRY: dict[str, dict[str, float]] = {
     "square": {"wall_below": 0.06, "side": 0.10, "settle": 1.0},
     "free": {"wall_below": 0.06, "side": 0.10, "settle": 1.0},
 }
-
-LIVE_PARAMS: tuple[str, ...] = live_params()
-"""Compatibility name of :func:`hule_viz.params.live_params` (the one live-parameter list)."""
-
 
 @dataclass(slots=True)
 class Snapshot:
@@ -108,6 +110,9 @@ class Session:
         self.record_channels = channels
         """Record the controller's trace channels (VDC's virtual power flows and estimates:
         :mod:`hule_viz.control.telemetry`); off for sweeps, which judge E_c only."""
+        self.stop_on_cut = False
+        """End the run at a safety cut, as at a divergence (a Z-width trial: the rows after
+        the cut judge nothing); otherwise the session keeps running with the drives off."""
         self._build((cfg or SessionConfig()).validate(), robot)
 
     # ------------------------------------------------------------------ setup
@@ -130,14 +135,20 @@ class Session:
         self._zero_q.flags.writeable = False  # shared by every task-mode reference
         self.trace = Trace(
             [
-                ("t", 1), ("phase", 1), ("f_c", 1), ("E_c", 1), ("E_hat", 1),
+                ("t", 1), ("phase", 1), ("f_c", 1), ("E_c", 1), ("E_meas", 1),
                 ("delta", 1), ("delta_true", 1), ("v", 1), ("a", 1), ("f_damp", 1),
                 ("x", 3), ("x_d", 3), ("e_o", 3), ("f_h", 3), ("tau", n), ("q", n),
-                *((name, 1) for name in self._channels.columns),
+                ("cut", 1), *((name, 1) for name in self._channels.columns),
             ],
             capacity=16384,
             max_rows=240_000 if live else 0,
         )  # fmt: skip
+        ch = self.trace.channels
+        self._cols = (ch["f_c"].start, ch["tau"].start, ch["q"].start)
+        """Trace columns the safety layer reads: commanded force, applied torques, encoders."""
+        pc = self.cfg.plant
+        self.safety = SafetyLayer(pc.f_cut, pc.qd_cut, pc.t_sat_cut, T, self.robot.tau_max)
+        self._zero_tau = np.zeros(n)
         self.wall_time = 0.0
         self.reset()
 
@@ -176,6 +187,16 @@ class Session:
         self.t_end = t0 + self.path.duration + geo["settle"]
         self.diverged = False
         self.reason = ""
+        self.safety_cut: dict[str, Any] | None = None
+        """None, or ``{"t": s, "reason": str}``: when and why the safety layer cut the drives."""
+        self.cut_row = 0
+        """Trace rows up to and including the one that tripped the cut (0: no cut)."""
+        self.safety.reset()
+        self.plant.brake(False)
+        self.E_meas_min = 0.0
+        """Lowest measured energy so far [J]."""
+        self.delta_meas_peak = 0.0
+        """Deepest measured penetration in contact so far [m] (sets ``eps_meas``)."""
         self.trace.clear()
         self.wall_time = 0.0
         self._last_f_c = 0.0
@@ -214,26 +235,30 @@ class Session:
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> bool:
-        """Advance one control period. Returns False (and does nothing) once diverged."""
-        if self.diverged:
+        """Advance one control period. Returns False (and does nothing) once diverged (or cut,
+        with :attr:`stop_on_cut`)."""
+        if self.diverged or (self.stop_on_cut and self.safety_cut is not None):
             return False
         plant, wall = self.plant, self.wall
+        cut = self.safety_cut is not None
         s = plant.sample()
         x, R, J = self.kin.update(s.q)
         env = wall.update(x, s.acc)  # the handle accelerometer's reading, if the plant has one
-        f_c = wall.wrench(env.f_c)
-        meas = Measurement(s.t, s.q, s.qd, x, R, J, J @ s.qd, s.f_h, f_c)
         ref = self.reference(s.t)
         try:
-            tau = self.controller.compute(meas, ref)
-            plant.advance(tau)
+            if cut:  # the drives are off: no torque, whatever the controller would say
+                plant.advance(self._zero_tau)
+            else:
+                f_c = wall.wrench(env.f_c)
+                meas = Measurement(s.t, s.q, s.qd, x, R, J, J @ s.qd, s.f_h, f_c)
+                plant.advance(self.controller.compute(meas, ref))
         except (Divergence, np.linalg.LinAlgError, FloatingPointError) as exc:
-            self._diverge(str(exc))
+            self.diverge(str(exc))
             return False
         x_true = plant.ee_position()
         E_c = wall.integrate_energy(x_true)
         if not math.isfinite(E_c):
-            self._diverge(f"non-finite wall energy at t = {s.t:.4f} s")
+            self.diverge(f"non-finite wall energy at t = {s.t:.4f} s")
             return False
         self._last_f_c = env.f_c
         self._in_contact = env.in_contact
@@ -241,7 +266,7 @@ class Session:
         tr = self.trace
         row = tr.row
         row[:10] = (
-            s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_hat,
+            s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_meas,
             env.delta, wall.delta_true, env.v, env.a, env.f_damp,
         )  # fmt: skip
         row[10:13] = x_true
@@ -251,18 +276,36 @@ class Session:
         n = self._n
         row[22 : 22 + n] = plant.tau_applied
         row[22 + n : 22 + 2 * n] = s.q
+        row[22 + 2 * n] = 1.0 if cut else 0.0
         if self._channels.columns:
             if self._channels.controller is not self.controller:  # switched live
                 self._channels = ChannelWriter(self._channels.columns, self.controller)
-            self._channels.write(row[22 + 2 * n :])
+            self._channels.write(row[23 + 2 * n :])
         tr.commit()
+        E_meas = wall.E_meas
+        if E_meas < self.E_meas_min:
+            self.E_meas_min = E_meas
+        if env.in_contact and env.delta > self.delta_meas_peak:
+            self.delta_meas_peak = env.delta
+        if not cut:
+            hit = self.safety.check(row[None, :], *self._cols)
+            if hit is not None:
+                self.cut(s.t, hit[1])
         return True
+
+    def cut(self, t: float, reason: str) -> None:
+        """Latch the safety cut at time ``t`` [s]: drives off and braked, the wall silent
+        (:mod:`hule_viz.sim.safety`); :meth:`reset` re-arms."""
+        if self.safety_cut is not None:
+            return
+        self.safety_cut = {"t": float(t), "reason": reason}
+        self.cut_row = len(self.trace)
+        self.plant.brake(True)
+        self.wall.mute()
+        log.info("safety cut at t = %.3f s: %s", t, reason)
 
     def diverge(self, reason: str) -> None:
         """Stop the session as diverged with ``reason`` (:meth:`reset` recovers it)."""
-        self._diverge(reason)
-
-    def _diverge(self, reason: str) -> None:
         self.diverged = True
         self.reason = reason
         log.warning("session diverged: %s", reason)
@@ -453,31 +496,3 @@ class Session:
     def summary(self) -> dict[str, Any]:
         """The ``hule-viz run --json`` object (:func:`hule_viz.verdicts.summarize`)."""
         return summarize(self)
-
-
-def session_status(session: Session) -> dict[str, Any]:
-    """The one status dict of a session (the live runtime adds its clock and timing keys).
-
-    Keys: ``t`` and ``t_end`` [s], ``diverged``, ``reason``, ``passive`` (min E_c >= -eps so
-    far, eq. 27), ``in_contact``, ``E_c``, ``E_min``, ``eps`` [J], ``f_c`` [N], ``trace_rows``,
-    ``wall_time_s`` [s], ``model``, ``scenario``, ``controller``, ``params`` (live parameters).
-    """
-    w = session.wall
-    return {
-        "t": float(session.plant.time),
-        "t_end": float(session.t_end),
-        "diverged": bool(session.diverged),
-        "reason": session.reason,
-        "passive": bool(w.passive) and not session.diverged,
-        "in_contact": bool(session.in_contact),
-        "E_c": float(w.E_c),
-        "E_min": float(w.E_min),
-        "eps": float(w.eps),
-        "f_c": float(session.f_c),
-        "trace_rows": len(session.trace),
-        "wall_time_s": float(session.wall_time),
-        "model": session.cfg.model,
-        "scenario": session.cfg.scenario,
-        "controller": session.cfg.controller,
-        "params": session.params(),
-    }

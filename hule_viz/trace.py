@@ -139,6 +139,10 @@ class Trace:
         lo = max(self._start, self._n - rows)
         return self._buf[lo : self._n].copy()
 
+    def truncate(self, rows: int) -> None:
+        """Keep the first ``rows`` rows kept (no subscriber is told: for a finished run)."""
+        self._n = self._start + max(0, min(rows, len(self)))
+
     def clear(self) -> None:
         """Drop every row (a reset); subscribers' ``on_clear`` are told."""
         self._n = self._start = 0

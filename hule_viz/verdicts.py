@@ -2,7 +2,16 @@
 
 Passivity (eq. 27; docs/theory.md, "E_c bookkeeping"): min_t E_c(t) >= -eps, with
 eps = max(eps_min, eps_fraction x the peak spring energy stored in the wall), both stated in the
-output. Stability: the contact settles instead of chattering or growing. Over the last
+output. It is judged on two energies: the port energy E_c (the TRUE handle motion, a view only
+the simulation has; ``passive``) and the measured energy E_meas (the same integral on the
+measured penetration the wall force is computed from; ``passive_measured``, what the device's
+own passivity observer and the paper's Fig. 4 see), each with its tolerance (``eps``,
+``eps_meas``: the peak spring energy on the true and on the measured penetration).
+
+A run the device's safety layer cut (:mod:`hule_viz.sim.safety`) is judged on the rows up to
+and including the one that tripped the cut: what the wall rendered. It is not stable.
+
+Stability: the contact settles instead of chattering or growing. Over the last
 ``window`` seconds of the trial, the wall must not be left and re-entered (no chatter), and the
 true penetration's peak-to-peak must be below ``max(0.2 N / k_e, 5 % of its mean, 2 um)``
 (a spring-force ripple of 0.2 N), and must not have grown from the window before. On the
@@ -21,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["judge", "stability_verdict", "summarize"]
+__all__ = ["judge", "light", "session_status", "stability_verdict", "summarize"]
 
 
 def _rms(x: np.ndarray) -> float:
@@ -56,32 +65,62 @@ def stability_verdict(
     return True, "contact settled"
 
 
+def _eps(session: Any, delta: np.ndarray) -> float:
+    """max(eps_min, eps_fraction x max 0.5 k_e delta^2 over the rows in contact) [J]."""
+    env = session.cfg.env
+    peak = float(delta.max()) if delta.size else 0.0
+    peak = peak if peak > 0.0 and session.wall.enabled else 0.0
+    return max(env.eps_min, env.eps_fraction * 0.5 * env.k_e * peak * peak)
+
+
 def judge(session: Any) -> dict[str, Any]:
     """The verdicts of a :class:`hule_viz.session.Session` without the tracking figures: the
-    keys of :func:`summarize` a Z-width trial reads (``passive``, ``stable``, ``E_c_min`` /
-    ``E_c_end`` / ``eps`` [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``stability``,
-    ``contact_entries``), in a fifth of its time (the tracking RMS reads every row of five
-    trace columns; ``benchmarks/trial_overhead.py``)."""
+    keys of :func:`summarize` a Z-width trial reads (``passive``, ``passive_measured``,
+    ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps``, ``E_meas_min`` / ``E_meas_end`` /
+    ``eps_meas`` [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``safety_cut``,
+    ``stability``, ``contact_entries``), in a fifth of its time (the tracking RMS reads every
+    row of five trace columns; ``benchmarks/trial_overhead.py``)."""
     tr = session.trace
     wall = session.wall
-    delta_true = tr["delta_true"]
+    cut = session.safety_cut
+    rows = session.cut_row if cut is not None else len(tr)
+    delta_true = tr["delta_true"][:rows]
     inside = delta_true > 0.0
     entries = int(np.count_nonzero(np.diff(inside.astype(np.int8)) == 1)) + int(inside[:1].any())
     k_e = session.cfg.env.k_e
-    stable, why = stability_verdict(tr["t"], delta_true, inside, k_e) if len(tr) else (True, "")
+    t = tr["t"][:rows]
+    stable, why = stability_verdict(t, delta_true, inside, k_e) if rows else (True, "")
     if session.cfg.scenario == "square" and entries > 1:
         # the path touches the wall once per lap: more entries are bounces off the wall
         stable, why = False, f"bounced: {entries} wall entries in one lap"
+    if cut is None:
+        E_min, E_end, eps, f_max = wall.E_min, wall.E_c, wall.eps, wall.f_max
+    else:  # what the wall rendered: the rows up to the cut
+        E = tr["E_c"][:rows]
+        E_min = min(0.0, float(E.min())) if rows else 0.0
+        E_end = float(E[-1]) if rows else 0.0
+        eps = _eps(session, delta_true)
+        f_max = float(tr["f_c"][:rows].max()) if rows else 0.0
+        stable, why = False, f"safety cut at t = {cut['t']:.3f} s: {cut['reason']}"
+    E_meas = tr["E_meas"][:rows]
+    Em_min = min(0.0, float(E_meas.min())) if rows else 0.0
+    delta = tr["delta"][:rows]
+    eps_meas = _eps(session, np.where(delta > 0.0, delta, 0.0))
     diverged = session.diverged
     return {
-        "passive": bool(wall.passive and not diverged),
+        "passive": bool(E_min >= -eps and not diverged),
+        "passive_measured": bool(Em_min >= -eps_meas and not diverged),
         "stable": bool(stable and not diverged),
-        "E_c_min": float(wall.E_min),
-        "E_c_end": float(wall.E_c),
-        "eps": float(wall.eps),
-        "f_max": float(wall.f_max),
+        "E_c_min": float(E_min),
+        "E_c_end": float(E_end),
+        "eps": float(eps),
+        "E_meas_min": Em_min,
+        "E_meas_end": float(E_meas[-1]) if rows else 0.0,
+        "eps_meas": float(eps_meas),
+        "f_max": float(f_max),
         "diverged": bool(diverged),
         "diverge_reason": session.reason,
+        "safety_cut": None if cut is None else dict(cut),
         "stability": why if not diverged else "diverged",
         "contact_entries": entries,
     }
@@ -91,8 +130,9 @@ def summarize(session: Any) -> dict[str, Any]:
     """The ``hule-viz run --json`` object of a :class:`hule_viz.session.Session` (its trace,
     wall, plant, configuration, divergence) with the verdict details.
 
-    Keys: those of :func:`judge` (``passive``, ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps``
-    [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``stability``, ``contact_entries``),
+    Keys: those of :func:`judge` (``passive``, ``passive_measured``, ``stable``, ``E_c_min`` /
+    ``E_c_end`` / ``eps``, ``E_meas_min`` / ``E_meas_end`` / ``eps_meas`` [J], ``f_max`` [N],
+    ``diverged``, ``diverge_reason``, ``safety_cut``, ``stability``, ``contact_entries``),
     ``rms`` and ``max_err`` (mm, deg, N m), ``sim_time_s``, ``wall_time_s``,
     ``realtime_factor`` and the run's parameters.
     """
@@ -108,10 +148,14 @@ def summarize(session: Any) -> dict[str, Any]:
     wall_time = float(session.wall_time)
     return {
         "passive": v["passive"],
+        "passive_measured": v["passive_measured"],
         "stable": v["stable"],
         "E_c_min": v["E_c_min"],
         "E_c_end": v["E_c_end"],
         "eps": v["eps"],
+        "E_meas_min": v["E_meas_min"],
+        "E_meas_end": v["E_meas_end"],
+        "eps_meas": v["eps_meas"],
         "f_max": v["f_max"],
         "rms": {
             "e_pz_mm": 1e3 * _rms(e[:, 2]) if e.size else 0.0,
@@ -128,6 +172,7 @@ def summarize(session: Any) -> dict[str, Any]:
         "realtime_factor": sim_time / wall_time if wall_time > 0 else float("inf"),
         "diverged": v["diverged"],
         "diverge_reason": v["diverge_reason"],
+        "safety_cut": v["safety_cut"],
         "stability": v["stability"],
         "contact_entries": v["contact_entries"],
         "controller": session.cfg.controller,
@@ -137,4 +182,73 @@ def summarize(session: Any) -> dict[str, Any]:
         "b_e": session.cfg.env.b_e,
         "m_d": session.cfg.env.m_d,
         "t_f": session.cfg.t_f,
+    }
+
+
+def light(
+    *, diverged: bool, reason: str, safety_cut: dict[str, Any] | None, E_meas_min: float,
+    eps_meas: float, in_contact: bool,
+) -> dict[str, str]:
+    """The page's light: ``{"state": passive|active|cut|diverged, "energy": "measured",
+    "text"}``. It judges the MEASURED energy (what the device sees, eq. 27 on its encoders),
+    and names a safety cut or a numerical divergence before any energy."""
+    if diverged:
+        return {"state": "diverged", "energy": "measured",
+                "text": f"numerical divergence: {reason}"}  # fmt: skip
+    if safety_cut is not None:
+        text = f"safety cut at t = {safety_cut['t']:.2f} s: {safety_cut['reason']}"
+        if E_meas_min < -eps_meas:
+            text += f" (the measured energy had gone to {1e3 * E_meas_min:.1f} mJ)"
+        return {"state": "cut", "energy": "measured", "text": text}
+    if E_meas_min < -eps_meas:
+        return {"state": "active", "energy": "measured",
+                "text": f"active: the measured energy went to {1e3 * E_meas_min:.1f} mJ"
+                        f" (below -{1e3 * eps_meas:.2f} mJ)"}  # fmt: skip
+    where = "in contact" if in_contact else "out of contact"
+    return {"state": "passive", "energy": "measured",
+            "text": f"passive so far ({where}): the measured energy stays above "
+                    f"-{1e3 * eps_meas:.2f} mJ"}  # fmt: skip
+
+
+def session_status(session: Any) -> dict[str, Any]:
+    """The one status dict of a session (the live runtime adds its clock and timing keys).
+
+    Keys: ``t`` and ``t_end`` [s], ``diverged``, ``reason``, ``passive`` (min E_c >= -eps so
+    far, eq. 27), ``passive_measured`` (min E_meas >= -eps_meas), ``safety_cut`` (None or
+    ``{"t", "reason"}``), ``light`` (:func:`light`), ``in_contact``, ``E_c``, ``E_min``,
+    ``eps``, ``E_meas``, ``E_meas_min``, ``eps_meas`` [J], ``f_c`` [N], ``trace_rows``,
+    ``wall_time_s`` [s], ``model``, ``scenario``, ``controller``, ``params`` (live parameters).
+    """
+    w = session.wall
+    env = session.cfg.env
+    peak = session.delta_meas_peak
+    eps_meas = max(env.eps_min, env.eps_fraction * 0.5 * env.k_e * peak * peak)
+    E_meas_min = float(session.E_meas_min)
+    cut = session.safety_cut
+    return {
+        "t": float(session.plant.time),
+        "t_end": float(session.t_end),
+        "diverged": bool(session.diverged),
+        "reason": session.reason,
+        "passive": bool(w.passive) and not session.diverged,
+        "passive_measured": E_meas_min >= -eps_meas and not session.diverged,
+        "safety_cut": None if cut is None else dict(cut),
+        "light": light(
+            diverged=bool(session.diverged), reason=session.reason, safety_cut=cut,
+            E_meas_min=E_meas_min, eps_meas=eps_meas, in_contact=bool(session.in_contact),
+        ),
+        "in_contact": bool(session.in_contact),
+        "E_c": float(w.E_c),
+        "E_min": float(w.E_min),
+        "eps": float(w.eps),
+        "E_meas": float(w.E_meas),
+        "E_meas_min": E_meas_min,
+        "eps_meas": float(eps_meas),
+        "f_c": float(session.f_c),
+        "trace_rows": len(session.trace),
+        "wall_time_s": float(session.wall_time),
+        "model": session.cfg.model,
+        "scenario": session.cfg.scenario,
+        "controller": session.cfg.controller,
+        "params": session.params(),
     }

@@ -133,7 +133,7 @@ def test_grid_batched_equals_serial_bit_for_bit(grid_runs) -> None:
         assert A.shape == B.shape, spec
         assert np.array_equal(A, B, equal_nan=True), spec  # E_c and every other column
         assert (a.diverged, a.reason) == (b.diverged, b.reason), spec
-        for name in ("E_c", "E_min", "E_hat", "E_spring_peak", "f_max", "delta_max"):
+        for name in ("E_c", "E_min", "E_meas", "E_spring_peak", "f_max", "delta_max"):
             assert getattr(a.wall, name) == getattr(b.wall, name), (spec, name)
         assert np.array_equal(a.plant.d.qpos, b.plant.d.qpos), spec
         assert np.array_equal(a.controller.rb.phi, b.controller.rb.phi), spec
@@ -258,7 +258,7 @@ def test_wall_kernel_is_the_wall(element: str) -> None:
             env.in_contact,
         )
         assert (s[pk.S_EHAT], s[pk.S_FHELD], s[pk.S_PO], s[pk.S_ALPHA], s[pk.S_FMAX]) == (
-            wall.E_hat,
+            wall.E_meas,
             wall._f_held,
             wall._po,
             wall._alpha,

@@ -88,8 +88,15 @@ def test_inconsistent_input_rejected(rng: np.random.Generator) -> None:
         est.reset(phi[:3])
     with pytest.raises(ValueError):
         est.step(np.zeros((6, 10)), DT)
-    with pytest.raises(ValueError):
-        est.step(np.full((7, 10), np.nan), DT)
+    before = est.phi.copy()
+    est.step(np.full((7, 10), np.nan), DT)  # a non-finite signal: the step is skipped, counted
+    np.testing.assert_array_equal(est.phi, before)
+    assert est.clipped == 1
+    est.step(np.full((7, 10), 1e300), DT)  # an overflowing one too
+    np.testing.assert_array_equal(est.phi, before)
+    assert est.clipped == 2
+    est.reset()
+    assert est.clipped == 0
     with pytest.raises(ValueError):
         est.gamma = 0.0
     with pytest.raises(ValueError):

@@ -48,3 +48,35 @@ def test_check_expect_reports_a_broken_promise() -> None:
 def test_preset_keeps_its_word(preset: dict[str, object]) -> None:
     summary = run_preset(preset)
     assert check_expect(preset, summary) == [], summary
+
+
+def _first_contact(session: object) -> float:
+    tr = session.trace  # type: ignore[attr-defined]
+    return float(tr["t"][tr["delta"] > 0.0][0])
+
+
+def test_unstable_wall_text_measured_energy_below_zero_before_the_cut() -> None:
+    """'Unstable wall' says: within about a tenth of a second of touching, the safety layer
+    cuts; before the cut E_meas goes below zero while the port energy E_c stays above."""
+    from hule_viz.presets import preset_session
+
+    s = preset_session("unstable_wall")
+    r = s.run()
+    cut = r["safety_cut"]
+    assert cut is not None and not r["diverged"]
+    assert 0.0 < cut["t"] - _first_contact(s) < 0.15
+    rows = s.cut_row
+    E_meas = s.trace["E_meas"][:rows]
+    assert E_meas.min() < -r["eps_meas"] and r["E_meas_min"] < 0.0
+    assert r["passive"] and r["E_c_min"] >= -r["eps"]  # the port energy stays above zero
+
+
+def test_damping_and_mass_presets_text() -> None:
+    """'Virtual damping': cut sooner than the bare wall, E_meas above zero; 'Too much mass':
+    the force limit trips."""
+    bare = run_preset("unstable_wall")["safety_cut"]
+    damp = run_preset("virtual_damping")
+    assert damp["safety_cut"]["t"] < bare["t"] and damp["E_meas_min"] >= -damp["eps_meas"]
+    heavy = run_preset("too_much_mass")
+    assert heavy["safety_cut"]["reason"].startswith("|f_c|")
+    assert "> 60 N" in heavy["safety_cut"]["reason"]

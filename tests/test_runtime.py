@@ -128,7 +128,7 @@ def test_divergence_stops_stepping_and_reset_recovers(session: Session) -> None:
     def step() -> bool:
         calls["n"] += 1
         if calls["n"] == 30:
-            session._diverge("test: forced divergence at step 30")
+            session.diverge("test: forced divergence at step 30")
         return original()
 
     session.step = step  # type: ignore[method-assign]
@@ -170,7 +170,7 @@ def test_realtime_paces_steps_by_the_wall_clock(session: Session) -> None:
     runtime = LiveRuntime(session, realtime=True, process=False, rt_priority=0)
     t0 = time.perf_counter()
     with runtime:
-        assert wait_until(lambda: runtime.status["t"] >= 0.05)
+        assert wait_until(lambda: runtime.published["t"] >= 0.05)
         st = runtime.state()
         elapsed = time.perf_counter() - t0
     assert 0.0 < st["t"] <= elapsed + runtime.T  # a tick is computed once it is due, not before

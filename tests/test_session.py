@@ -48,24 +48,49 @@ def session() -> Session:
     return Session(SessionConfig(controller="impedance", scenario="wall"))
 
 
-@pytest.mark.parametrize("kind", ["nan", "huge"])
-def test_divergence_detected_within_one_step_and_recoverable(kind: str) -> None:
+def test_divergence_detected_within_one_step_and_recoverable() -> None:
+    """A non-finite torque is a numerical failure: caught at once, the session stops."""
     s = Session(SessionConfig(controller="impedance", scenario="wall", t_reg=0.2))
     good = s.controller
-    s.controller = Bad(kind, after=5)
+    s.controller = Bad("nan", after=5)
     s.controller.reset(None)  # type: ignore[arg-type]
     result = s.run(0.1)
     assert result["diverged"] and s.diverged
-    # the saturated huge torque needs a few steps to reach the speed bound; NaN is caught at once
-    limit = 6 if kind == "nan" else 60
-    assert len(s.trace) <= limit, len(s.trace)
+    assert len(s.trace) <= 6, len(s.trace)
     assert s.reason
     assert not result["passive"] and not result["stable"]
+    assert result["safety_cut"] is None
     assert s.step() is False  # stays stopped
     s.controller = good
     s.reset()
     assert not s.diverged
     assert not s.run(0.3)["diverged"]
+
+
+def test_saturated_drives_end_in_a_latched_safety_cut_and_reset_rearms() -> None:
+    """A huge (finite) torque saturates every drive: the safety layer cuts them (speed or time
+    at saturation), the session keeps running with the drives off, and reset re-arms it."""
+    s = Session(SessionConfig(controller="impedance", scenario="wall", t_reg=0.2))
+    good = s.controller
+    s.controller = Bad("huge", after=5)
+    s.controller.reset(None)  # type: ignore[arg-type]
+    result = s.run(0.2)
+    cut = result["safety_cut"]
+    assert not result["diverged"] and cut is not None
+    assert cut["t"] <= 0.005 + s.cfg.plant.t_sat_cut + 1e-9  # at the latest: saturation time
+    assert "rad/s" in cut["reason"] or "torque limit" in cut["reason"]
+    assert not result["stable"]
+    assert result["sim_time_s"] >= 0.2 - 1e-9  # it kept running
+    after = s.trace.table()[s.cut_row :]
+    assert after.shape[0] > 100
+    assert np.all(after[:, s.trace.channels["tau"]] == 0.0)  # drives off
+    assert np.all(after[:, s.trace.channels["cut"]] == 1.0)
+    assert np.all(after[:, s.trace.channels["f_c"]] == 0.0)  # the wall is silent
+    s.controller = good
+    s.reset()
+    assert s.safety_cut is None
+    r = s.run(0.3)
+    assert r["safety_cut"] is None and not r["diverged"]
 
 
 def test_run_json_keys_and_a_stable_contact(session: Session) -> None:

@@ -454,14 +454,21 @@ def test_theorem_2_impedance_in_steady_contact() -> None:
     assert np.degrees(np.abs(tr["e_o"][last]).max()) < 0.05
 
 
-def test_adaptation_blow_up_is_reported_as_divergence() -> None:
+def test_adaptation_blow_up_stays_bounded_and_the_device_cuts() -> None:
     """gamma = 1e-3 is inside the accepted range [1e-3, 1e9] but far too fast for the 1 kHz
-    discrete law: the estimates overflow within ~50 ms. That is a diverged result, not a crash."""
+    discrete law: its steps would overflow within ~50 ms. They are skipped (the estimate stays
+    bounded, counted in ``clipped``), the run goes on, and the loop it destabilises ends in
+    the device's safety cut, not in a divergence."""
     cfg = SessionConfig(scenario="square", t_f=1.0, t_reg=0.3)
     cfg.vdc.gamma = 1e-3
-    result = Session(cfg).run(0.2)
-    assert result["diverged"]
-    assert "adaptation" in result["diverge_reason"]
+    s = Session(cfg)
+    result = s.run(0.2)
+    assert not result["diverged"]
+    assert s.controller.rb.clipped > 0
+    assert np.all(np.isfinite(s.controller.rb.phi))
+    assert result["sim_time_s"] >= 0.2 - 1e-9  # ran to the end
+    assert result["safety_cut"] is not None and result["safety_cut"]["t"] < 0.2
+    assert not result["stable"]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -100,9 +100,11 @@ EST_FILTERED, EST_ACCELEROMETER = range(2)
 
 _N6, _N10, _N16 = 6 * NMAX, 10 * NMAX, 16 * NMAX  # stack work arrays of (6 | 10 | 16, n)
 
-ROW = 36
-"""Trace row width of the 7-DoF session (t, phase, f_c, E_c, E_hat, delta, delta_true, v, a,
-f_damp, x (3), x_d (3), e_o (3), f_h (3), tau (7), q (7)); pend[:, ROW] is in_contact."""
+ROW = 37
+"""Trace row width of the 7-DoF session (t, phase, f_c, E_c, E_meas, delta, delta_true, v, a,
+f_damp, x (3), x_d (3), e_o (3), f_h (3), tau (7), q (7), cut); pend[:, ROW] is in_contact.
+The kernel never writes ``cut`` (0): a batched trial's safety cut is found on its rows
+afterwards (:func:`hule_viz.batch.engine.run_sessions`), and the trial ends there."""
 
 
 @njit(cache=True, fastmath=False)

@@ -138,8 +138,11 @@ def run_sessions(
         if mode == "fused" and why_not:
             raise ValueError(f"the fused mode cannot run these sessions: {why_not}")
         try:
+            start = [len(m.trace) for m in members]
             lk = _Lockstep(members, threads or os.cpu_count() or 1, chunk, not why_not)
             lk.run(kernel_threads)
+            for m, n0 in zip(members, start, strict=True):
+                safety_after(m, n0)
         except ValueError as exc:  # the kinematic chain is not one the batch can map
             log.info("sessions %s run serially: %s", idx, exc)
             for i in idx:
@@ -153,6 +156,23 @@ def run_sessions(
             sessions[i].wall_time += wall
             out[i] = BatchOutcome(True, "", wall, cpu, "threads" if why_not else "fused")
     return [o for o in out if o is not None]
+
+
+def safety_after(session: Any, n0: int) -> None:
+    """The safety layer on the rows a batched trial appended from row ``n0`` on, with the
+    state the session's own steps left (:mod:`hule_viz.sim.safety`): at a cut the trial ends
+    there, as a serial trial with ``stop_on_cut`` does (its later rows and a later divergence
+    are dropped)."""
+    if session.safety_cut is not None:
+        return
+    rows = session.trace.table()[n0:]
+    hit = session.safety.check(rows, *session._cols)
+    if hit is None:
+        return
+    k, why = hit
+    session.trace.truncate(n0 + k + 1)
+    session.diverged, session.reason = False, ""
+    session.cut(float(rows[k, 0]), why)
 
 
 def append_rows(trace: Any, rows: np.ndarray) -> None:
@@ -462,4 +482,4 @@ class _Lockstep(FusedLoop):
         if code == -2:
             s.diverged, s.reason = True, self.reasons[i]
         elif code != pk.DONE:
-            s._diverge(self._reason(i, code))
+            s.diverge(self._reason(i, code))

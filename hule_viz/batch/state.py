@@ -166,7 +166,7 @@ def _pack_one(o: Packed, i: int, s: Any) -> None:
         _ESTIMATOR[w.estimator], w.plant.accel_noise, w.plant.accel_bias,
     )  # fmt: skip
     o.ws[i] = (
-        w._delta_prev, w._v_prev, w._a_f, w._f_held, w._delta_true, w.E_c, w.E_hat, w.E_min,
+        w._delta_prev, w._v_prev, w._a_f, w._f_held, w._delta_true, w.E_c, w.E_meas, w.E_min,
         w.E_spring_peak, w.delta_max, w.f_max, w._po, w._alpha, s._last_f_c,
         float(s._in_contact),
     )  # fmt: skip
@@ -219,7 +219,7 @@ def unpack(o: Packed, i: int, session: Any, batch: Any) -> None:
     p._fs_k = int(o.ist[i, pk.I_FSK])
     p._acc, p._v_end = o.acc[i].copy(), o.v_end[i].copy()
     ws = [float(v) for v in o.ws[i]]
-    (w._delta_prev, w._v_prev, w._a_f, w._f_held, w._delta_true, w.E_c, w.E_hat, w.E_min,
+    (w._delta_prev, w._v_prev, w._a_f, w._f_held, w._delta_true, w.E_c, w.E_meas, w.E_min,
      w.E_spring_peak, w.delta_max, w.f_max, w._po, w._alpha) = ws[: pk.S_LASTF]  # fmt: skip
     session._last_f_c = ws[pk.S_LASTF]
     session._in_contact = bool(ws[pk.S_INC])

@@ -26,14 +26,15 @@ from hule_viz.control.vdc import VdcController
 __all__ = ["TRACE_COLUMNS", "unsupported_reason"]
 
 TRACE_COLUMNS: tuple[str, ...] = (
-    "t", "phase", "f_c", "E_c", "E_hat", "delta", "delta_true", "v", "a", "f_damp",
+    "t", "phase", "f_c", "E_c", "E_meas", "delta", "delta_true", "v", "a", "f_damp",
     "x0", "x1", "x2", "x_d0", "x_d1", "x_d2", "e_o0", "e_o1", "e_o2", "f_h0", "f_h1", "f_h2",
-    *(f"tau{i}" for i in range(7)), *(f"q{i}" for i in range(7)),
+    *(f"tau{i}" for i in range(7)), *(f"q{i}" for i in range(7)), "cut",
 )  # fmt: skip
 """The session trace's columns the batch writes (the 7-DoF session's layout)."""
 
 _PLANT_ATTRS = frozenset((
     "_K_grip", "_acc", "_accel", "_act", "_alpha", "_comp", "_comp_b", "_comp_c", "_ctrl",
+    "_damping0",
     "_ee_site", "_f_c", "_fric", "_fs_beta", "_fs_head", "_fs_k", "_fs_noise",
     "_fs_on", "_fs_ring", "_fs_rng", "_fs_state", "_hand_jnt", "_hand_origin", "_hand_qadr",
     "_hand_site", "_has_hand", "_head", "_lim_hi", "_lim_lo", "_lim_qadr", "_limit_bit",
@@ -43,9 +44,9 @@ _PLANT_ATTRS = frozenset((
     "cfg", "d", "device", "limit_band", "m", "n", "robot", "tau_applied",
 ))  # fmt: skip
 _WALL_ATTRS = frozenset((
-    "E_c", "E_hat", "E_min", "E_spring_peak", "T", "_a_f", "_acc_rng", "_alpha", "_beta",
+    "E_c", "E_meas", "E_min", "E_spring_peak", "T", "_a_f", "_acc_rng", "_alpha", "_beta",
     "_delta_prev", "_delta_true", "_f_held", "_kf_x", "_n6", "_po", "_v_prev", "cfg",
-    "delta_max", "enabled", "estimator", "f_max", "n", "plant", "tdpa_v_min", "z_e",
+    "delta_max", "enabled", "estimator", "f_max", "muted", "n", "plant", "tdpa_v_min", "z_e",
 ))  # fmt: skip
 _VDC_ATTRS = frozenset((
     "B_d", "I_m_true", "K_D", "K_I", "K_d", "T", "X_r_dot", "_L_true", "_La_true", "_Sp",
@@ -57,7 +58,7 @@ _TELEMETRY_ATTRS = frozenset(("_tel",))
 """Attributes that only feed telemetry (written per step for ``write_channels``): a batched
 session's telemetry is left at its last serial step."""
 _NAL_ATTRS = frozenset(
-    ("_C", "_L_cache", "_frozen", "_inv_gamma", "_n", "_phi0", "_phi_cache")
+    ("_C", "_L_cache", "_frozen", "_inv_gamma", "_n", "_phi0", "_phi_cache", "clipped")
 )  # fmt: skip
 
 

@@ -281,7 +281,8 @@ def nal_step(L_hat: ArrayLike, S: ArrayLike, dt: float, gamma: float) -> FloatAr
 
 
 class AdaptationDiverged(HuleVizError, ValueError, FloatingPointError):
-    """The discrete NAL step over/underflowed: the closed loop diverged (a result, not a bug)."""
+    """A NAL step that cannot be taken (kept for callers that catch it; :meth:`step` no longer
+    raises it: an over/underflowing step is skipped and counted in ``clipped``)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -302,7 +303,10 @@ class NaturalAdaptation:
     ``L_hat^2``: directions with small pseudo-inertia eigenvalues adapt slowly, large ones (the
     mass, with the 9.81 m/s^2 gravity column in W) fast, so a too small gamma makes the 1 kHz
     discrete loop overshoot; a persistently mis-signed or uncorrelated large ``s`` can drive the
-    Riccati-like law to overflow (``L' ~ L^2``), which :meth:`step` reports as ``ValueError``.
+    Riccati-like law to overflow (``L' ~ L^2``). Such a step is not taken: the estimate stays at
+    its last value, which is physically consistent and bounded, and :attr:`clipped` counts the
+    steps skipped (logged once per reset). The adaptation never ends a run; what a device does
+    when its loop goes unstable (saturation, a safety cut) is the plant's business.
 
     Args:
         phi0: (n, 10) or (10,) initial estimates; each must be physically consistent.
@@ -319,6 +323,8 @@ class NaturalAdaptation:
         self._inv_gamma: FloatArray = np.zeros(self._n)
         self._frozen = True
         self.gamma = gamma
+        self.clipped = 0
+        """Steps skipped because they would over/underflow (see the class docstring)."""
 
     # -- construction helpers ------------------------------------------------------------------
     @classmethod
@@ -372,6 +378,7 @@ class NaturalAdaptation:
         self._phi0 = phi
         self._n = phi.shape[0]
         self._C = C
+        self.clipped = 0
         self._invalidate()
 
     @property
@@ -421,8 +428,11 @@ class NaturalAdaptation:
             s_stack: (n, 10) adaptation signals ``s = W^T e`` (``e = V_r - V``).
             dt: step (s), > 0.
 
+        A step whose signal or result is not finite (or whose exponential underflows) is not
+        taken: the estimate is left unchanged and :attr:`clipped` grows by one.
+
         Raises:
-            ValueError: on a wrong shape or a non-finite result (the state is left unchanged).
+            ValueError: on a wrong shape or a negative ``dt``.
         """
         if self._frozen:
             return
@@ -444,9 +454,8 @@ class NaturalAdaptation:
             B = np.swapaxes(C, -1, -2) @ S @ C
         theta = math.sqrt(float(np.vdot(B, B)))  # >= spectral norm of every B_i
         if not math.isfinite(theta):
-            raise AdaptationDiverged(
-                "natural adaptation step got a non-finite or overflowing signal s"
-            )
+            self._clip("a non-finite or overflowing signal s")
+            return
         if theta <= TAYLOR_THETA:
             # M = expm(B) by degree-4 Taylor (Horner); remainder <= theta^5/5! e^theta < 1e-17.
             # L+ = (C M)(C M)^T is positive definite for any nonsingular M.
@@ -470,12 +479,16 @@ class NaturalAdaptation:
                 # exp(mu) must neither overflow nor underflow to 0 (that would make L+ singular)
                 finite = math.isfinite(float(C_new.sum())) and float(mu.min()) > -700.0
         if not finite:
-            raise AdaptationDiverged(
-                "natural adaptation step over/underflowed (dt/gamma * s far too large); "
-                "the estimate was left unchanged"
-            )
+            self._clip("an over/underflowing step (dt/gamma * s far too large)")
+            return
         self._C = C_new
         self._invalidate()
+
+    def _clip(self, why: str) -> None:
+        """Skip this step (the estimate stays bounded at its last value) and count it."""
+        if self.clipped == 0:
+            logger.warning("natural adaptation: %s; the step was skipped, the estimate kept", why)
+        self.clipped += 1
 
     def bregman(self, L_true: ArrayLike) -> FloatArray:
         """``D_F(L_true || L_hat)`` per estimate (Lemma 2), (n,), e.g. for logging."""

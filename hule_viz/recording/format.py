@@ -73,7 +73,7 @@ ATOL = 1e-9
 """Absolute tolerance of a non-bit-for-bit replay check [the column's unit]."""
 
 CHANNEL_UNITS = {
-    "t": "s", "phase": "- (0 joint regulation, 1 task)", "f_c": "N", "E_c": "J", "E_hat": "J",
+    "t": "s", "phase": "- (0 joint regulation, 1 task)", "f_c": "N", "E_c": "J", "E_meas": "J",
     "delta": "m", "delta_true": "m", "v": "m/s", "a": "m/s^2", "f_damp": "N", "x": "m",
     "x_d": "m", "e_o": "rad", "f_h": "N", "tau": "N m (hinge) or N (slide)",
     "q": "rad (hinge) or m (slide)",

@@ -28,9 +28,17 @@ The force is then held by the zero-order hold for one period.
 
 Energy (eq. 27): E_c(t) = int f_c v dt, the energy the environment has absorbed; passive while
 E_c >= 0. Because f_c is constant over each period, int f_c v dt over the period equals
-f_c,k (delta(t_k+1) - delta(t_k)) exactly, with delta the TRUE penetration (MuJoCo's state).
-``E_hat`` is the device's own estimate from its samples: the force it held over the last
-interval times the sampled penetration change over that interval, f_c,k-1 v_k T.
+f_c,k (delta(t_k+1) - delta(t_k)) exactly, with delta the TRUE penetration (MuJoCo's state):
+the port energy, a view only a simulation has. ``E_meas`` is the same integral on the signals
+the device has, the MEASURED penetration the wall force is computed from and the force
+commanded: the force held over the last interval times the sampled penetration change over
+that interval, E_meas(k) = sum_j f_c,j-1 (delta_j - delta_j-1). It is what the device's own
+passivity observer computes and what the paper plots (Fig. 4); on a rigid device with link-side
+encoders the two agree to the encoder step, on a compliant one with motor-side encoders they
+differ by what the transmission stores and returns (docs/lessons.md).
+
+When the device's safety layer cuts the drives (:mod:`hule_viz.sim.safety`), :meth:`mute`
+silences the wall: it renders no force, so both energies stop moving.
 
 TDPA (Hannaford & Ryu, IEEE T-RA 2002; docs/theory.md, "TDPA") as a fourth element: a passivity
 observer on this port and a variable damper alpha that removes observed generated energy.
@@ -118,7 +126,8 @@ class VirtualWall:
         self._f_held = 0.0
         self._delta_true = self.penetration(x_true) if x_true is not None else 0.0
         self.E_c = 0.0
-        self.E_hat = 0.0
+        self.E_meas = 0.0
+        self.muted = False
         self.E_min = 0.0
         self.E_spring_peak = 0.0
         self.delta_max = 0.0
@@ -176,13 +185,18 @@ class VirtualWall:
         elif cfg.element == "tdpa":
             self._po = min(self._po, 0.0)  # keep unpaid deficits, forget surplus
             self._alpha = 0.0
-        f_c = max(0.0, f_s + f_damp) if in_contact else 0.0
-        self.E_hat += self._f_held * v * T  # the force held over the interval just measured
+        f_c = max(0.0, f_s + f_damp) if in_contact and not self.muted else 0.0
+        self.E_meas += self._f_held * v * T  # the force held over the interval just measured
         self._f_held = f_c
         self.f_max = max(self.f_max, f_c)
         if delta > self.delta_max:
             self.delta_max = delta
         return EnvStep(f_c, delta, v, a, f_s, f_damp, in_contact)
+
+    def mute(self) -> None:
+        """Render no force from now on (the drives were cut), until :meth:`reset`."""
+        self.muted = True
+        self._f_held = 0.0
 
     def _accelerometer(self, acc: np.ndarray | None) -> float:
         """Penetration acceleration -n.a [m/s^2] from the handle accelerometer (+ noise, bias)."""

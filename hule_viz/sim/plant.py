@@ -115,6 +115,7 @@ class Plant:
         self._init_device()
         self._bind_views()
         self._tau_max = np.ascontiguousarray(robot.tau_max, dtype=float)
+        self._damping0 = self.m.dof_damping.copy()
         self._init_limit_guard()
         self.tau_applied = np.zeros(n)
         self._push = np.zeros(3)
@@ -280,6 +281,15 @@ class Plant:
     def limits_simulated(self) -> bool:
         """Whether MuJoCo's joint-limit constraints were on during the last period."""
         return self._limits_on
+
+    def brake(self, on: bool) -> None:
+        """Engage (or release) the drives' dynamic brake: viscous damping ``b_brake`` [N m s/rad]
+        (scaled by torque limit) on every motor-side dof, what shorted windings give a cut drive
+        (:mod:`hule_viz.sim.safety`)."""
+        self.m.dof_damping[:] = self._damping0
+        if on:
+            scale = self._tau_max / 60.0
+            self.m.dof_damping[self.motor_vadr] += self.cfg.b_brake * scale
 
     def set_push(self, force_world: np.ndarray) -> None:
         """A constant external force [N] on the end-effector body (the paddle checks' push)."""
