@@ -1,4 +1,11 @@
-"""``hule-viz run``: one scenario headless, its summary printed (``--json`` for one object)."""
+"""``hule-viz run``: one scenario headless, its summary printed (``--json`` for one object).
+
+On the paddle the wall scenario is the paddle's wall trial
+(:func:`hule_viz.analysis.paddle.wall_trial.paddle_wall_trial`: a bounce at 0.1 m/s for the
+passivity verdict, a 1 N push for the stability verdict; ``--duration`` is the push's length):
+the paddle's controller renders the wall force and nothing else, so no trajectory would carry
+it into the wall. A preset with a ``push`` runs its own session with that push.
+"""
 
 from __future__ import annotations
 
@@ -40,9 +47,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = session_config(args, base=preset_config(preset))
     else:
         cfg = session_config(args)
+        if cfg.model == "paddle" and cfg.scenario == "wall":
+            return _paddle_wall(args, cfg)
     session = Session(cfg)
     if preset is not None:
         _apply_hand(session, preset)
+        if preset.get("push"):
+            session.plant.set_push(-float(preset["push"]) * session.wall.n)
     result = session.run(args.duration)
     if preset is not None:
         from hule_viz.presets import check_expect
@@ -61,6 +72,57 @@ def _cmd_run(args: argparse.Namespace) -> int:
         result["plot_file"] = str(plot_contact(session, Path(args.plot)))
     emit(args, result, _format_run)
     return 0
+
+
+def _paddle_wall(args: argparse.Namespace, cfg: Any) -> int:
+    """The paddle's wall trial of ``cfg``: its verdicts, the closed forms beside them."""
+    import time
+
+    from hule_viz.analysis.paddle.wall_trial import (
+        PADDLE_PUSH_S,
+        closed_forms_for,
+        paddle_wall_trial,
+    )
+    from hule_viz.errors import ParamError
+
+    for flag in ("out", "plot"):
+        if getattr(args, flag, None):
+            raise ParamError(flag, "the paddle's wall trial is two experiments, not one trace")
+    t0 = time.perf_counter()
+    push_s = PADDLE_PUSH_S if args.duration is None else float(args.duration)
+    r = paddle_wall_trial(cfg, push_s=push_s)
+    env = cfg.env
+    out: dict[str, Any] = {
+        "model": "paddle", "scenario": "wall", "controller": "render", "trial": "paddle",
+        "element": env.element, "k_e": env.k_e, "b_e": env.b_e, "m_d": env.m_d,
+        **r, "push_s": push_s, "diverge_reason": "diverged" if r["diverged"] else "",
+        "closed_forms": None, "wall_time_s": time.perf_counter() - t0,
+    }  # fmt: skip
+    if str(env.element) in ("damping", "none"):  # the closed forms are for B = b_e (none: 0)
+        B = float(env.b_e) if str(env.element) == "damping" else 0.0
+        out["closed_forms"] = closed_forms_for("damping", B, cfg.plant)
+    emit(args, out, _format_paddle)
+    return 0
+
+
+def _format_paddle(r: dict[str, Any]) -> str:
+    cf = r["closed_forms"]
+    lines = [
+        f"paddle wall trial, element {r['element']}, k_e {r['k_e']:g} N/m, delay {r['delay']} "
+        f"samples, T {r['T'] * 1e3:g} ms",
+        f"  bounce at 0.1 m/s: passive {r['passive']} (min E_c {r['E_c_min']:.4g} J, E_c after"
+        f" {r['E_c_end']:.4g} J, eps {r['eps']:.3g} J), {r['contact_entries']} contact entries,"
+        f" F_max {r['f_max']:.3g} N",
+        f"  1 N push for {r['push_s']:g} s: stable {r['stable']} ({r['stability']})",
+    ]
+    if cf is not None:
+        lines.append(
+            f"  closed forms: stability k_e < {cf['k_stability']:.5g} N/m, port passivity k_e <"
+            f" {cf['k_passivity']:.5g} N/m"
+        )
+    if r.get("safety_cut"):
+        lines.append(f"  safety cut: {r['safety_cut']}")
+    return "\n".join(lines)
 
 
 def _apply_hand(session: Any, preset: dict[str, Any]) -> None:

@@ -16,6 +16,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from hule_viz.analysis.zwidth.settings import ENERGIES
 from hule_viz.cli.common import add_session_args, flag_values, num, session_config
 from hule_viz.errors import ParamError
 from hule_viz.jsonable import to_json
@@ -26,6 +27,9 @@ _SWEPT = {"k_e": "--ke", "b_e": "--be", "m_d": "--md"}
 """Session flags the sweep sets itself."""
 _ELEMENTS = ("damping", "mass", "tdpa")
 """Elements with a Z-width sweep."""
+_PADDLE_FLAGS = ("element", "model", "scenario", "plant", "plant_set", "delay", "counts_per_rev")
+"""Session flags a paddle trial uses (its bounce and push take no controller gains, no
+trajectory timing and no hand): the others are refused on the paddle."""
 
 
 def register(sub: Any) -> None:
@@ -33,6 +37,14 @@ def register(sub: Any) -> None:
     p = sub.add_parser("zwidth", help="Z-width sweep: largest passive k_e per damping value")
     add_session_args(p)
     p.add_argument("--values", default="paper", help="'paper', START:STOP:STEP or a,b,c")
+    p.add_argument(
+        "--energy",
+        choices=ENERGIES,
+        default="port",
+        help="the energy the passivity verdict judges (eq. 27): port (E_c, the true handle"
+        " motion) or measured (E_meas, the measured penetration and the commanded force);"
+        " a safety cut fails it either way (default port)",
+    )
     p.add_argument(
         "--eps",
         type=num,
@@ -146,7 +158,18 @@ def sweep_config(args: argparse.Namespace) -> tuple[str, Any]:
         raise ParamError("scenario", "the Z-width trial is the wall scenario")
     element = str(given.get("element") or "mass")
     _check_element("element", element)
-    return element, session_config(args)
+    cfg = session_config(args)
+    if cfg.model == "paddle":
+        for name in given:
+            if name not in _PADDLE_FLAGS:
+                raise ParamError(
+                    name, "has no effect on the paddle's Z-width trial (a bounce and a push on"
+                    " the rendered wall: no controller gains, trajectory or hand)",
+                )  # fmt: skip
+        from hule_viz.analysis.paddle.wall_trial import paddle_plant
+
+        paddle_plant(cfg.plant)  # a plant field with no part on the paddle: refused here
+    return element, cfg
 
 
 def _check_element(name: str, element: str) -> None:
@@ -186,7 +209,9 @@ def cli_zwidth(args: argparse.Namespace) -> int:
     element, cfg = sweep_config(args)
     elements = sweep_elements(args, element)
     jobs = {el: parse_values(args.values, el) for el in elements}
-    base = ZwidthSettings(eps_fraction=-1.0 if args.eps is None else float(args.eps))
+    base = ZwidthSettings(
+        eps_fraction=-1.0 if args.eps is None else float(args.eps), energy=str(args.energy)
+    )
     s = settings_for_session(cfg, base)
     executor = make_executor(args)
     bar = _Bar(f"zwidth {','.join(elements)}", enabled=not args.json)

@@ -25,6 +25,7 @@ from hule_viz.plant_config import make_plant_config
 from hule_viz.session import Session
 from hule_viz.sim.device import SpecEdit
 from hule_viz.sim.plant import Plant
+from hule_viz.verdicts import judge
 
 __all__ = [
     "Bounce",
@@ -168,9 +169,12 @@ class Growth:
     """Result of one push trial."""
 
     sigma: float
-    """Envelope growth rate [1/s] (> 0 unstable); +inf if the paddle left the wall."""
+    """Envelope growth rate [1/s] (> 0 unstable); +inf if the paddle left the wall or the
+    device's safety layer cut the drive."""
     left_contact: bool
     diverged: bool
+    safety_cut: dict[str, Any] | None = None
+    """The device's safety cut during the push (``Session.safety_cut``), None if none."""
 
 
 def push_growth_rate(
@@ -184,15 +188,24 @@ def push_growth_rate(
     element: str = "damping",
     m_d: float = 0.0,
     integrator: str = "RK4",
+    plant: Mapping[str, Any] | None = None,
 ) -> Growth:
     """Constant push ``push`` [N] into the wall: growth rate of the contact oscillation.
 
     The paddle starts at rest at 1.5 x the static penetration push / K (a step of half the static
     penetration), so it stays in contact unless the oscillation grows. sigma from
     :func:`growth_rate_from_trace` on the true penetration minus push / K over ``duration`` [s].
+    plant: PlantConfig fields (:func:`make_paddle_session`; they win over d and counts_per_rev).
     """
     s = make_paddle_session(
-        K, B, d=d, counts_per_rev=counts_per_rev, element=element, m_d=m_d, integrator=integrator
+        K,
+        B,
+        d=d,
+        counts_per_rev=counts_per_rev,
+        element=element,
+        m_d=m_d,
+        integrator=integrator,
+        plant=plant,
     )
     delta_eq = push / K
     _place(s, 1.5 * delta_eq, 0.0)
@@ -202,8 +215,9 @@ def push_growth_rate(
     t, delta = tr["t"], tr["delta_true"]
     left = bool(np.any(delta <= 0.0))
     diverged = bool(s.diverged)
-    if left or diverged:
-        return Growth(math.inf, left, diverged)
+    cut = getattr(s, "safety_cut", None)
+    if left or diverged or cut is not None:
+        return Growth(math.inf, left, diverged, cut)
     return Growth(growth_rate_from_trace(t, delta - delta_eq), False, False)
 
 
@@ -241,9 +255,23 @@ class Bounce:
     E_spring_peak: float
     """Peak stored spring energy 0.5 k_e delta^2 [J]."""
     passive: bool
-    """The session's verdict: E_c_min >= -eps."""
+    """The session's verdict: E_c_min >= -eps (and not diverged)."""
     eps: float
     """The session's tolerance [J]."""
+    passive_measured: bool | None = None
+    """The verdict on the measured energy E_meas (:func:`hule_viz.verdicts.judge`); None where
+    the session does not judge it."""
+    E_meas_min: float = math.nan
+    """min_t E_meas(t) [J] (NaN where not judged)."""
+    eps_meas: float = math.nan
+    """The measured energy's tolerance [J]."""
+    safety_cut: dict[str, Any] | None = None
+    """The device's safety cut during the bounce, None if none."""
+    contact_entries: int = 0
+    """Wall entries during the bounce."""
+    f_max: float = 0.0
+    """Peak wall force [N]."""
+    diverged: bool = False
 
 
 def bounce_energy(
@@ -258,21 +286,33 @@ def bounce_energy(
     eps_fraction: float | None = None,
     eps_min: float | None = None,
     gap: float = 5e-4,
+    plant: Mapping[str, Any] | None = None,
 ) -> Bounce:
     """A single bounce: the paddle starts ``gap`` [m] above the wall at ``v0`` [m/s], no push.
 
     Runs until it has left the wall (contact lasts pi sqrt(m / K), ~60 ms at K = 500 N/m).
+    plant: PlantConfig fields (:func:`make_paddle_session`; they win over d and counts_per_rev).
+    The verdicts are :func:`hule_viz.verdicts.judge`'s.
     """
     s = make_paddle_session(
         K, B, d=d, element=element, m_d=m_d, counts_per_rev=counts_per_rev,
-        eps_fraction=eps_fraction, eps_min=eps_min,
+        eps_fraction=eps_fraction, eps_min=eps_min, plant=plant,
     )  # fmt: skip
     _place(s, -gap, v0)
     pp = paddle_params()
     duration = gap / v0 + 2.0 * math.pi * math.sqrt(pp.m / max(K, 1.0)) + 0.02
     _advance(s, min(duration, 2.0))
     w = s.wall
-    return Bounce(float(w.E_c), float(w.E_min), float(w.E_spring_peak), bool(w.passive), w.eps)
+    v = judge(s)
+    pm = v.get("passive_measured")
+    return Bounce(
+        float(w.E_c), float(w.E_min), float(w.E_spring_peak), bool(v["passive"]), float(w.eps),
+        passive_measured=None if pm is None else bool(pm),
+        E_meas_min=float(v.get("E_meas_min", math.nan)),
+        eps_meas=float(v.get("eps_meas", math.nan)), safety_cut=v.get("safety_cut"),
+        contact_entries=int(v["contact_entries"]), f_max=float(v["f_max"]),
+        diverged=bool(v["diverged"]),
+    )  # fmt: skip
 
 
 def k_bounce_sim(B: float, *, v0: float = 0.1, rel_tol: float = 2e-3, d: int = 0) -> float:

@@ -68,7 +68,7 @@ def run_trials(
     outcomes = run_sessions(sessions, threads=threads, mode=mode)
     out = []
     for x, o, (el, v, k, _) in zip(sessions, outcomes, specs, strict=True):
-        r = trial_result(x, judge(x), el, v, k, o.wall_time_s + setup, o.cpu_s)
+        r = trial_result(x, judge(x), el, v, k, o.wall_time_s + setup, o.cpu_s, s)
         r.extra["batched"] = float(o.batched)  # 0: the batch ran it serially (o.fallback)
         out.append(r)
     return out

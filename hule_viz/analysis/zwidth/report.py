@@ -36,20 +36,15 @@ __all__ = [
 ]
 
 
-def closed_forms(element: str, value: float) -> dict[str, Any]:
-    """The paddle's closed-form limits [N/m] at damping ``value`` [Ns/m] (None for the mass)."""
-    from hule_viz.analysis import paddle
+def closed_forms(element: str, value: float, s: ZwidthSettings | None = None) -> dict[str, Any]:
+    """The paddle's closed-form limits [N/m] at damping ``value`` [Ns/m] (None for the mass),
+    with the sample period T and the delay d of the settings' plant (default: the defaults)."""
+    from hule_viz.analysis.paddle.wall_trial import closed_forms_for
 
-    T = SessionConfig().plant.T
-    d = SessionConfig().plant.delay
-    if element != "damping":
-        return {"k_stability": None, "k_passivity": None, "k_passivity_device": None}
-    pp = paddle.paddle_params()
-    return {
-        "k_stability": paddle.k_stability(pp.b, value, T, d),
-        "k_passivity": paddle.k_passivity_port(value, T, d),
-        "k_passivity_device": paddle.k_passivity_device(pp.b, value, T, d),
-    }
+    from .trial import session_config
+
+    plant = session_config(s).plant if s is not None else SessionConfig().plant
+    return closed_forms_for(element, value, plant)
 
 
 def result_dict(
@@ -91,15 +86,24 @@ def result_dict(
 def settings_echo(s: ZwidthSettings) -> dict[str, Any]:
     """The settings as the result states them: the search settings and, under ``session``,
     every parameter of the trial's configuration by its table name (K_d, B_d, gamma, plant,
-    plant_set, delay, ...; :func:`hule_viz.config.params_of`)."""
+    plant_set, delay, ...; :func:`hule_viz.config.params_of`); on the paddle only those its
+    trial uses (:data:`PADDLE_SESSION`)."""
     from hule_viz.config import params_of
 
     from .trial import PER_TRIAL, session_config
 
     out = dataclasses.asdict(s)
     params = params_of(session_config(s))
-    out["session"] = {k: v for k, v in params.items() if k not in (*PER_TRIAL, "scenario")}
+    keep = PADDLE_SESSION if s.model == "paddle" else params
+    out["session"] = {
+        k: v for k, v in params.items() if k in keep and k not in (*PER_TRIAL, "scenario")
+    }
     return out
+
+
+PADDLE_SESSION = ("model", "plant", "plant_set", "delay", "counts_per_rev")
+"""The session parameters a paddle trial runs with (its bounce and push take no controller
+gains, no trajectory and no hand): the only ones its settings echo."""
 
 
 def critical_value(values: list[float], points: list[dict[str, Any]]) -> tuple[float, str]:

@@ -294,7 +294,7 @@ def run_sweeps(
         points = [x.result() for x in chain]
         if s.model == "paddle":
             for p in points:
-                p.update(closed_forms(el, p["value"]))
+                p.update(closed_forms(el, p["value"], s))
         by_value = {p["value"]: p for p in points}
         interval = [
             interval_verdict(checks[(el, v)], by_value[v])

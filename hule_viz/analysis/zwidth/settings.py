@@ -18,6 +18,7 @@ from hule_viz.errors import ParamError
 __all__ = [
     "CRITERIA",
     "ELEMENT_PARAM",
+    "ENERGIES",
     "K_CAP",
     "MAP_CRITERIA",
     "PAPER_VALUES",
@@ -48,6 +49,9 @@ K_CAP = 1e5
 SEARCH_VERSION = 3
 """Version of the search (bracketing, bisection, prediction), part of the cache key: bump it
 when a change to :mod:`.search` or :mod:`.scheduler` changes which k_e are tried."""
+
+ENERGIES = ("port", "measured")
+"""The energies a passivity criterion can judge (:attr:`ZwidthSettings.energy`)."""
 
 CRITERIA = ("passive", "stable")
 """The two verdicts a trial can give (E_c test, eq. 27; settled contact)."""
@@ -81,6 +85,10 @@ class ZwidthSettings:
     (the session default 0.02 on hule7; 0.005 on the paddle, where the bounce stores ~1 mJ)."""
     eps_min: float = EnvConfig().eps_min
     """Floor of the passivity tolerance [J]."""
+    energy: str = "port"
+    """Which energy the passivity criterion judges (eq. 27): ``port`` (E_c, the true handle
+    motion) or ``measured`` (E_meas, the measured penetration and the commanded force: what the
+    device's own passivity observer sees). A trial with a safety cut fails it either way."""
     rel_tol: float = 0.02
     """Bisection resolution: k_bad / k_ok - 1 <= rel_tol [-]."""
     k_start: float = 1000.0
@@ -123,6 +131,8 @@ class ZwidthSettings:
             raise ParamError("model", f"must be one of hule7, paddle; got {self.model!r}")
         if not (0.2 <= self.t_f <= 120.0):
             raise ParamError("t_f", f"{self.t_f:g} s out of range [0.2, 120]")
+        if self.energy not in ENERGIES:
+            raise ParamError("energy", f"must be one of {', '.join(ENERGIES)}; got {self.energy!r}")
         if not (0.001 <= self.rel_tol <= 0.5):
             raise ParamError("rel_tol", f"{self.rel_tol:g} out of range [0.001, 0.5]")
         if not (self.k_floor < self.k_start <= K_CAP):
@@ -152,9 +162,9 @@ def parse_values(text: str | None, element: str) -> list[float]:
     if not vals or len(vals) > 200 or any(not math.isfinite(v) or v < 0 for v in vals):
         raise ParamError("values", "need 1..200 finite values >= 0")
     param, _ = ELEMENT_PARAM[element]
-    from hule_viz.params import PARAMS
+    from hule_viz.params import TABLE
 
-    spec = PARAMS.get(param)
+    spec = TABLE.get(param)
     if spec is not None and any(v > spec.hi for v in vals):
         raise ParamError("values", f"{param} must be <= {spec.hi:g} {spec.unit}")
     return vals

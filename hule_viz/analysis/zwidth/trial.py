@@ -41,6 +41,7 @@ __all__ = [
     "apply_element",
     "branch_memo",
     "decided_early",
+    "passive_verdict",
     "precontact_session",
     "run_trial",
     "session_config",
@@ -54,7 +55,8 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 PADDLE_PUSH_S = 2.0
-"""Duration of the paddle's push experiment [s] (about 30 oscillation periods at 2000 N/m)."""
+"""Duration of the paddle's push experiment [s] (about 30 oscillation periods at 2000 N/m;
+:data:`hule_viz.analysis.paddle.wall_trial.PADDLE_PUSH_S`)."""
 
 
 @dataclass(slots=True)
@@ -260,7 +262,7 @@ def run_trial(
         session.reason = f"controller error: {exc}"
         r = session.summary()
     out = trial_result(
-        session, r, element, value, k_e, time.perf_counter() - t0, time.process_time() - c0
+        session, r, element, value, k_e, time.perf_counter() - t0, time.process_time() - c0, s
     )
     stopped = session.plant.time < session.t_end - 1.5 * session.cfg.plant.T
     if early and stopped and not session.diverged:
@@ -279,9 +281,15 @@ def decided_early(s: ZwidthSettings, need: frozenset[str]) -> bool:
     eps can still be passive at the end (measured on the hule7 at m_d = 1.4-1.68 kg, where the
     first touch dips and the peak grows up to 55-fold later: ``docs/zwidth.md``). Hence: only
     trials that serve passivity alone, with eps_fraction = 0 (eps = eps_min, the tolerance
-    study's first rows, ``--eps 0``). Stability is judged on the last second: never early.
+    study's first rows, ``--eps 0``), on the port energy (the one whose minimum is watched).
+    Stability is judged on the last second: never early.
     """
-    return s.early_stop and need == frozenset(("passive",)) and s.eps_fraction == 0.0
+    return (
+        s.early_stop
+        and need == frozenset(("passive",))
+        and s.eps_fraction == 0.0
+        and s.energy == "port"
+    )
 
 
 def _run_until_not_passive(session: Any, chunk: int = 10) -> dict[str, Any]:
@@ -319,6 +327,21 @@ def branch_memo(base: Any) -> dict[int, Any]:
     return memo
 
 
+def passive_verdict(s: ZwidthSettings, r: dict[str, Any]) -> bool:
+    """A trial's passivity criterion from its verdicts ``r`` (:func:`hule_viz.verdicts.judge`):
+    the verdict of the settings' energy (``port``: E_c, ``passive``; ``measured``: E_meas,
+    ``passive_measured``; eq. 27) holds and the device's safety layer did not cut the drive.
+
+    Raises:
+        ParamError: ``energy`` is ``measured`` and the verdicts have no measured-energy verdict.
+    """
+    key = "passive" if s.energy == "port" else "passive_measured"
+    ok = r.get(key)
+    if ok is None:
+        raise ParamError("energy", f"{s.energy!r}: this simulation gives no {key} verdict")
+    return bool(ok) and r.get("safety_cut") is None
+
+
 def trial_result(
     session: Any,
     r: dict[str, Any],
@@ -327,10 +350,14 @@ def trial_result(
     k_e: float,
     wall_s: float,
     cpu_s: float,
+    s: ZwidthSettings | None = None,
 ) -> TrialResult:
-    """The :class:`TrialResult` of a session that has run (``r``: its summary; the time [s])."""
+    """The :class:`TrialResult` of a session that has run (``r``: its verdicts; the time [s];
+    ``s``: the settings, whose ``energy`` picks the passivity verdict, :func:`passive_verdict`;
+    None: the port energy)."""
+    passive = passive_verdict(s or ZwidthSettings(), r)
     return TrialResult(
-        element=element, value=float(value), k_e=float(k_e), passive=bool(r["passive"]),
+        element=element, value=float(value), k_e=float(k_e), passive=passive,
         stable=bool(r["stable"]), E_c_min=float(r["E_c_min"]),
         E_spring_peak=float(session.wall.E_spring_peak), eps=float(r["eps"]),
         diverged=bool(r["diverged"]), reason=str(r["diverge_reason"] or r["stability"]),
@@ -341,34 +368,33 @@ def trial_result(
 def _paddle_trial(
     s: ZwidthSettings, element: str, value: float, k_e: float, need: frozenset[str]
 ) -> TrialResult:
-    from hule_viz.analysis import paddle
+    """The paddle's wall trial (:func:`hule_viz.analysis.paddle.paddle_wall_trial`) of the
+    settings' configuration (its plant: T, delay, encoder, ...) at k_e [N/m] and the value."""
+    from hule_viz.analysis.paddle.wall_trial import paddle_wall_trial
 
     t0, c0 = time.perf_counter(), time.process_time()
-    B = float(value) if element == "damping" else 0.0
-    m_d = float(value) if element == "mass" else 0.0
     if element == "tdpa":
         raise ParamError("element", "tdpa is not available on the paddle model")
+    cfg = session_config(s)
+    param, _ = ELEMENT_PARAM[element]
+    cfg.env.k_e, cfg.env.element = float(k_e), element  # type: ignore[assignment]
+    setattr(cfg.env, param, float(value))
+    v = paddle_wall_trial(cfg, need=need, push_s=PADDLE_PUSH_S)
+    passive = None
+    if "passive" in need:
+        passive = passive_verdict(s, v)
     r = TrialResult(
-        element=element, value=float(value), k_e=float(k_e), passive=None, stable=None,
-        E_c_min=math.nan, E_spring_peak=math.nan, eps=math.nan, diverged=False, reason="",
+        element=element, value=float(value), k_e=float(k_e), passive=passive,
+        stable=v["stable"], E_c_min=float(v["E_c_min"]), E_spring_peak=float(v["E_spring_peak"]),
+        eps=float(v["eps"]), diverged=bool(v["diverged"]), reason=str(v["stability"]),
         wall_time_s=0.0,
     )  # fmt: skip
     if "passive" in need:
-        b = paddle.bounce_energy(
-            k_e, B, element=element, m_d=m_d, eps_fraction=s.eps_fraction, eps_min=s.eps_min
-        )
-        r.passive, r.E_c_min, r.E_spring_peak, r.eps = b.passive, b.E_c_min, b.E_spring_peak, b.eps
-        r.extra["E_c_end_bounce"] = b.E_c_end
+        r.extra["E_c_end_bounce"] = float(v["E_c_end"])
+        if math.isfinite(v["E_meas_min"]):
+            r.extra["E_meas_min"] = float(v["E_meas_min"])
     if "stable" in need:
-        g = paddle.push_growth_rate(k_e, B, element=element, m_d=m_d, duration=PADDLE_PUSH_S)
-        r.stable = bool(g.sigma < 0.0)
-        r.diverged = g.diverged
-        trend = "decays" if r.stable else "grows"
-        r.reason = (
-            "diverged" if g.diverged else "left the wall" if g.left_contact
-            else f"contact oscillation {trend}: sigma = {g.sigma:.3g} 1/s"
-        )  # fmt: skip
-        r.extra["sigma"] = g.sigma
+        r.extra["sigma"] = float(v["sigma"])
     r.wall_time_s = time.perf_counter() - t0
     r.extra["cpu_s"] = time.process_time() - c0
     return r
