@@ -3,12 +3,16 @@
 Callbacks run in Viser's threads. They never touch the session: :meth:`Actions.submit` builds
 a command (:func:`hule_viz.commands.parse_command`: the parameter table's validation, at once)
 and sends it to the runtime; a refusal or a failure shows as a notification in the browser that
-caused it, naming the parameter and its valid range.
+caused it, naming the parameter and its valid range. A refused command marks the controls
+that sent it (``controls``): the panel that owns them puts them back to the session's values at
+its next sync (:meth:`Actions.take_refused`, in the viewer thread), so a field never keeps a
+value the session did not take.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from concurrent.futures import Future
 from typing import Any
@@ -35,19 +39,47 @@ class Actions:
     def __init__(self, runtime: LiveRuntime) -> None:
         self.rt = runtime
         self._touched: dict[str, float] = {}  # control key -> last change from a page [perf s]
+        self._refused: set[str] = set()  # control keys whose last command was refused
+        self._lock = threading.Lock()
 
-    def submit(self, event: Any, kind: str, **payload: Any) -> Future[Any] | None:
+    def submit(
+        self, event: Any, kind: str, *, controls: tuple[str, ...] = (), **payload: Any
+    ) -> Future[Any] | None:
         """Send the command ``kind`` with ``payload``; a refusal or failure is shown to
-        ``event``'s client. Returns the command's future (None when refused)."""
+        ``event``'s client and marks ``controls`` (the keys of the controls that sent it) for
+        a revert (:meth:`take_refused`). Returns the command's future (None when refused)."""
         try:
             fut = self.rt.submit_command(parse_command(kind, payload))
         except ParamError as exc:
+            self.refuse(*controls)
             self.notify(event, "Not applied", str(exc))
             return None
-        fut.add_done_callback(
-            lambda f: self.notify(event, "Failed", str(f.exception())) if f.exception() else None
-        )
+
+        def done(f: Future[Any]) -> None:
+            exc = f.exception()
+            if exc is None:
+                return
+            self.refuse(*controls)
+            self.notify(event, "Not applied" if isinstance(exc, ParamError) else "Failed", str(exc))
+
+        fut.add_done_callback(done)
         return fut
+
+    def refuse(self, *keys: str) -> None:
+        """Mark controls ``keys`` as holding a value the session refused: they are no longer
+        busy, and :meth:`take_refused` reports them once."""
+        with self._lock:
+            for k in keys:
+                self._refused.add(k)
+                self._touched.pop(k, None)
+
+    def take_refused(self, *keys: str) -> bool:
+        """True if one of ``keys`` was refused since the last call (the caller puts the
+        controls back to the session's values); clears them."""
+        with self._lock:
+            hit = bool(self._refused.intersection(keys))
+            self._refused.difference_update(keys)
+            return hit
 
     def notify(self, event: Any, title: str, body: str, *, error: bool = True) -> None:
         """A notification in the browser of ``event`` (logged when there is none)."""

@@ -3,9 +3,11 @@
 
 Every control sends a command (:class:`~hule_viz.server.viewer.actions.Actions`). Values come
 back from the session: :meth:`SessionControls.sync` sets a control when the parameter changed
-by another route (the HTTP API, a preset, another browser). Setting a value from Python fires
-the control's callback with ``client_id = None``; those events are ignored, so there is no
-feedback loop.
+by another route (the HTTP API, a preset, another browser), and puts a control back to the
+session's value when the session refused what it sent (a value out of range typed into a
+slider's box: the notification names the range, the field shows the session's value again).
+Setting a value from Python fires the control's callback with ``client_id = None``; those events
+are ignored, so there is no feedback loop.
 """
 
 from __future__ import annotations
@@ -173,10 +175,14 @@ class RunControls:
 
     def _on_loop(self, event: Any) -> None:
         if event.client_id is not None:
-            self.act.submit(event, "set_options", loop_scenario=bool(self.cb_loop.value))
+            self.act.submit(
+                event, "set_options", controls=("loop_scenario",),
+                loop_scenario=bool(self.cb_loop.value),
+            )  # fmt: skip
 
     def sync(self, st: dict[str, Any]) -> None:
-        """Show the runtime's repeat option."""
+        """Show the runtime's repeat option (also after a refusal)."""
+        self.act.take_refused("loop_scenario")
         if st["loop_scenario"] != self.cb_loop.value:
             set_quiet(self.cb_loop, st["loop_scenario"])
 
@@ -227,6 +233,10 @@ class SessionControls:
         self.dd_element = self.dropdowns["element"]
         self.dd_controller = self.dropdowns["controller"]
         self._seen: dict[str, Any] = dict(params)
+        self._keys: dict[str, tuple[str, ...]] = {}
+        """The slider keys of each parameter (K_d and B_d: two sliders each)."""
+        for key, spec in self.specs.items():
+            self._keys[spec.param] = (*self._keys.get(spec.param, ()), key)
 
     def _add_dropdown(
         self, gui: Any, name: str, options: list[str], value: str, label: str = ""
@@ -251,7 +261,10 @@ class SessionControls:
             if event.client_id is None:  # set from Python: no feedback loop
                 return
             self.act.touch(key)
-            self.act.submit(event, "set_params", **{self.specs[key].param: self._value_of(key)})
+            param = self.specs[key].param
+            self.act.submit(
+                event, "set_params", controls=self._keys[param], **{param: self._value_of(key)}
+            )
 
         return cb
 
@@ -274,7 +287,7 @@ class SessionControls:
             value = str(dd.value)
             if name == "scenario":
                 value = {v: k for k, v in SCENARIO_LABELS.items()}.get(value, value)
-            self.act.submit(event, "set_params", **{name: value})
+            self.act.submit(event, "set_params", controls=(name,), **{name: value})
 
         return cb
 
@@ -284,20 +297,20 @@ class SessionControls:
 
         A slider a page moved in the last half second is left alone (its newer values are
         still on their way to the session), and synced afterwards; the sliders of one vector
-        parameter are synced together.
+        parameter are synced together. A control whose value the session refused shows the
+        session's value again.
         """
         p = st["params"]
         seen = dict(self._seen)
-        by_param: dict[str, list[str]] = {}
-        for key, spec in self.specs.items():
-            by_param.setdefault(spec.param, []).append(key)
-        for param, keys in by_param.items():
-            if p[param] != seen.get(param) and not self.act.busy(*keys):
+        for param, keys in self._keys.items():
+            refused = self.act.take_refused(*keys)
+            if refused or (p[param] != seen.get(param) and not self.act.busy(*keys)):
                 for key in keys:
                     set_quiet(self.sliders[key], self.specs[key].value(p))
                 seen[param] = p[param]
         for name, dd in self.dropdowns.items():
             # also puts back a choice the session refused (an unavailable controller)
+            self.act.take_refused(name)
             value = SCENARIO_LABELS[p[name]] if name == "scenario" else p[name]
             if dd.value != value and value in dd.options and not self.act.busy(name):
                 set_quiet(dd, value)

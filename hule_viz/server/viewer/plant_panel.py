@@ -6,6 +6,10 @@ compliance, friction, strap compliance, sensor noise, the acceleration estimator
 mass) over a range narrower than the field's own. A plant change needs a new session, so the
 controls do not apply one by one: **Apply the plant** sends one ``set_options`` command with the
 profile and the fields that differ from it, and the session restarts on the new plant.
+
+A value out of a field's own range (typed into a slider's box) is refused at once, naming the
+field and its range, and the field shows the session's value again; a plant the session refuses
+puts every field back to the session's plant.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from typing import Any
 
 import viser
 
+from hule_viz.errors import ParamError
 from hule_viz.plant_config import PLANT_PROFILES, make_plant_config, plant_fields
 from hule_viz.server.viewer.actions import Actions
 from hule_viz.server.viewer.controls import set_quiet
@@ -83,8 +88,12 @@ class PlantPanel:
                 "Apply the plant (restarts the session)", icon=viser.Icon.CHECK, color="blue"
             )
         self.dd_profile.on_update(self._on_profile)
+        for name, handle in self.handles.items():
+            handle.on_update(self._field_cb(name))
         b_apply.on_click(self.apply)
         self._seen = (profile, dict(state.get("plant_set") or {}))
+        self._shown = self._seen
+        """The session's plant as the panel last showed it (profile, overrides)."""
 
     def _add(self, gui: Any, f: DeviceField, value: Any) -> Any:
         m = self.meta[f.name]
@@ -109,6 +118,27 @@ class PlantPanel:
             + ". Change the fields, then apply: the session restarts on the new device."
         )
 
+    def _field_cb(self, name: str) -> Any:
+        def cb(event: Any) -> None:
+            if event.client_id is None:
+                return
+            value = self.handles[name].value
+            try:
+                make_plant_config(str(self.dd_profile.value), {name: value})
+            except ParamError as exc:
+                self.act.refuse(f"plant.{name}")
+                self.act.notify(event, "Not applied", str(exc))
+
+        return cb
+
+    def _field_value(self, name: str) -> Any:
+        """What field ``name`` shows when it is put back: the session's value when the page's
+        profile is the session's, else the page's profile's own."""
+        profile, overrides = self._shown
+        if str(self.dd_profile.value) != profile:
+            profile, overrides = str(self.dd_profile.value), {}
+        return self._values(profile, overrides)[name]
+
     def _on_profile(self, event: Any) -> None:
         if event.client_id is None:
             return
@@ -132,13 +162,20 @@ class PlantPanel:
     def apply(self, event: Any) -> None:
         """Send the plant: ``set_options`` with the profile and its overrides."""
         self.act.submit(
-            event, "set_options", plant=str(self.dd_profile.value), plant_set=self.overrides()
-        )
+            event, "set_options", controls=("plant",), plant=str(self.dd_profile.value),
+            plant_set=self.overrides(),
+        )  # fmt: skip
 
     def sync(self, st: dict[str, Any]) -> None:
-        """Show the session's plant when it changed (from this page, another, or the API)."""
+        """Show the session's plant when it changed (from this page, another, or the API) or
+        the session refused the page's; put back a field whose typed value was refused."""
         now = (str(st.get("plant", "ideal")), dict(st.get("plant_set") or {}))
-        if now == self._seen:
+        self._shown = now
+        for name in self.handles:
+            if self.act.take_refused(f"plant.{name}"):
+                value = self._field_value(name)
+                set_quiet(self.handles[name], value if isinstance(value, str) else float(value))
+        if now == self._seen and not self.act.take_refused("plant"):
             return
         self._seen = now
         profile, overrides = now

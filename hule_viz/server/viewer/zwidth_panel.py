@@ -1,21 +1,20 @@
-"""The Z-width tab: the map of the largest passive k_e per damping-element value, the current
-setting against it, and a button that computes the map for this page's settings.
+"""The Z-width tab: the map of the largest passive k_e per damping-element value for the live
+session's own model, plant and settings, the current setting against it, and a button that
+computes that map. The map shown is always the one keyed by what the session runs
+(:mod:`.zwidth_maps`); when none matches, the tab says so and offers to compute it, instead of
+quoting another settings' map.
 
 The computation is a job of the server's :class:`~hule_viz.server.jobs.JobManager` (the API's
-``GET /api/jobs`` sees it too) running :func:`hule_viz.analysis.zwidth.run_zwidth_session` on
-the page's current configuration (controller, K_d, B_d, gamma, t_f, plant; :func:`live_config`),
-searching only the criterion the map draws (the E_c test,
-:data:`hule_viz.analysis.zwidth.MAP_CRITERIA`; a cached sweep of both criteria answers it too):
-its trials run in worker processes at a lowered priority, while the live loop keeps its own
-process, so the sweep does not make the loop late. The progress bar shows the sweep's own
-fraction done (after every trial), the curve fills in as each value's search ends, a cancel
-button stops the sweep between trials, and the result lands in the Z-width cache (a second press
-on the same settings is answered from it at once). The worker processes are forked from a
-template process that the server starts at launch (:func:`warm_sweep_workers`; its modules and
-compiled kernels loaded, the default configuration's approach to the wall done), so even the
-first computation's workers start without imports; they are kept between computations (the
-last settings' approach to the wall done too: ``python benchmarks/zwidth.py --map EL --warm``),
-and stopped after :data:`IDLE_S` without a computation, and when the page closes.
+``GET /api/jobs`` sees it too) running :func:`hule_viz.analysis.zwidth.run_zwidth` with the
+settings the lookup keys (:func:`.zwidth_maps.map_settings`: the map's criterion alone, a cached
+sweep of both answers it too): its trials run in worker processes at a lowered priority, while
+the live loop keeps its own process, so the sweep does not make the loop late. The progress bar
+shows the sweep's own fraction done (after every trial), the curve fills in as each value's
+search ends, a cancel button stops the sweep between trials, and the result lands in the Z-width
+cache. The worker processes are forked from a template process that the server starts at launch
+(:func:`warm_sweep_workers`: modules and compiled kernels loaded, the default configuration's
+approach to the wall done); they are kept between computations (:mod:`.zwidth_pool`) and
+stopped after :data:`IDLE_S` without a computation, and when the page closes.
 """
 
 from __future__ import annotations
@@ -38,6 +37,18 @@ from hule_viz.resources import asset_path, cache_dir
 from hule_viz.server.jobs import Job, JobManager, JobProgress, PoolFullError
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer.actions import Actions
+from hule_viz.server.viewer.status import light_of
+from hule_viz.server.viewer.zwidth_maps import (
+    MapTarget,
+    MapView,
+    curve_of_result,
+    find_map,
+    map_settings,
+    map_text,
+    no_map_text,
+    target_of,
+)
+from hule_viz.server.viewer.zwidth_pool import SweepPool
 
 __all__ = [
     "ELEMENT_AXIS",
@@ -82,24 +93,10 @@ def _cache_dirs() -> list[Path]:
     return [asset_path("zwidth"), cache_dir("zwidth")]
 
 
-def _curve_from_result(data: Any, element: str, model: str) -> Curve | None:
-    if not isinstance(data, dict) or data.get("element") != element:
-        return None
-    if data.get("model", model) != model:
-        return None
-    pts = []
-    for p in data.get("points", []):
-        try:
-            value, k_max = float(p["value"]), float(p["k_max"])
-        except (KeyError, TypeError, ValueError):
-            continue
-        if math.isfinite(value) and math.isfinite(k_max):
-            pts.append((value, k_max))
-    return sorted(pts) or None
-
-
 def load_zwidth_curve(element: str, model: str = "hule7") -> Curve | None:
-    """The Z-width curve of ``element``: [(element value, k_max [N/m])] sorted, or None.
+    """The Z-width curve of ``element`` of the standard trial (the ideal plant, the paper's
+    settings: not keyed by a session; the tab uses :func:`.zwidth_maps.find_map`):
+    [(element value, k_max [N/m])] sorted, or None.
 
     The value is b_e [Ns/m] for "damping" and m_d [kg] for "mass". First the Z-width cache of
     the standard trial (:func:`hule_viz.analysis.zwidth.load_zwidth_curve`, model hule7); then
@@ -115,9 +112,7 @@ def load_zwidth_curve(element: str, model: str = "hule7") -> Curve | None:
             continue
         for f in sorted(folder.glob("*.json"), key=lambda p: p.stat().st_mtime, reverse=True):
             try:
-                curve = _curve_from_result(
-                    json.loads(f.read_text(encoding="utf-8")), element, model
-                )
+                curve = curve_of_result(json.loads(f.read_text(encoding="utf-8")), element, model)
             except (OSError, ValueError):
                 continue
             if curve:
@@ -125,11 +120,11 @@ def load_zwidth_curve(element: str, model: str = "hule7") -> Curve | None:
     return None
 
 
-def live_config(runtime: LiveRuntime) -> SessionConfig:
+def live_config(runtime: LiveRuntime, st: dict[str, Any] | None = None) -> SessionConfig:
     """The live session's configuration now: the configuration it started with, its published
     live parameters and its plant (in a process runtime the session object here is the one at
-    start; what changed since is in the published state)."""
-    st = runtime.published
+    start; what changed since is in the published state ``st``, default the runtime's)."""
+    st = runtime.published if st is None else st
     cfg = apply_params(runtime.session.cfg, dict(st["params"]))
     return apply_params(cfg, {"plant": st["plant"], "plant_set": dict(st["plant_set"])})
 
@@ -145,10 +140,11 @@ def _lower_priority() -> None:
 class _Sweep:
     """One computation: its job and the points found so far."""
 
-    def __init__(self, element: str, values: list[float], model: str) -> None:
-        self.element = element
+    def __init__(self, target: MapTarget, values: list[float]) -> None:
+        self.target = target
+        self.element = target.element
         self.values = values
-        self.model = model
+        self.model = target.model
         self.points: list[tuple[float, float]] = []  # (value, k_max) as each search ends
         self.job: Job | None = None
         self._progress: JobProgress | None = None
@@ -170,7 +166,8 @@ class ZwidthPanel:
         server: the Viser server.
         actions: user messages.
         jobs: the server's job manager (None: a manager of this page's own).
-        model: the model swept ("hule7", the page's; "paddle" for a quick map).
+        model: the model the tab maps (None: the session's own; "paddle" beside a hule7
+            session: that model's standard trial, shown without a verdict on the setting).
         values: element values swept per element (default: the paper's grids).
         workers: worker processes of a sweep.
     """
@@ -182,7 +179,7 @@ class ZwidthPanel:
         actions: Actions,
         *,
         jobs: JobManager | None = None,
-        model: str = "hule7",
+        model: str | None = None,
         values: dict[str, list[float]] | None = None,
         workers: int = 2,
     ) -> None:
@@ -194,20 +191,18 @@ class ZwidthPanel:
         self.values = {el: list(zwidth.PAPER_VALUES[el]) for el in ELEMENT_AXIS}
         self.values.update(values or {})
         self.workers = workers
-        self._curves: dict[str, Curve | None] = {}
-        self._loading: set[str] = set()
+        self._maps: dict[tuple[Any, ...], MapView | None] = {}
+        """The map found (or None: none) per :attr:`MapTarget.ident`."""
+        self._loading: set[tuple[Any, ...]] = set()
         self._key: tuple[Any, ...] | None = None
+        self.target: MapTarget | None = None
+        """The map the session needs, as last drawn."""
         self._element = ""
         self.sweep: _Sweep | None = None
         """The running or last computation."""
-        self._executor: zwidth.LocalExecutor | None = None
+        self.pool = SweepPool(workers, IDLE_S)
         """The computations' worker pool, kept from the first computation until :meth:`close`
-        or :attr:`idle_s` without one."""
-        self.idle_s = IDLE_S
-        """Seconds without a computation after which the worker pool is stopped [s]."""
-        self._pool_lock = threading.Lock()
-        self._pool_users = 0
-        self._idle_timer: threading.Timer | None = None
+        or its ``idle_s`` without one."""
         self._shown_points = -1
         self._note = ""  # how the last computation ended, shown above the verdict
         gui = server.gui
@@ -216,15 +211,16 @@ class ZwidthPanel:
             "*passive* (never giving back more energy than it received). A sampled virtual wall "
             "(k_e computed every 1 ms, held in between) returns a little extra energy on every "
             "bounce; damping absorbs it. Each curve is the **largest passive k_e** for each "
-            "amount of damping element: below the curve the wall is safe, above it E_c goes "
-            "negative. The red stem is your current setting (element value, k_e).\n\n"
-            "The map shown first is the standard trial's (the wall approach with t_f = 5 s, "
-            "the paper's K_d, B_d, the ideal plant). **Compute** maps this page's own "
-            "settings (controller, impedance, t_f, plant): a faster approach, a softer "
-            "impedance or a real device's delay lowers the curve. A second press on the "
-            "same settings is answered from the cache."
+            "amount of damping element: below the curve the wall is safe, above it the energy "
+            "goes negative. The red stem is your current setting (element value, k_e).\n\n"
+            "The map shown is always the one of this session's model, plant and settings, "
+            "judged on the energy the light judges. The paper's settings on the ideal and the "
+            "able plant are shipped; for other settings the tab says there is no map, and "
+            "**Compute** maps them (a faster approach, a softer impedance or a real device's "
+            "delay lowers the curve). A second press on the same settings is answered from "
+            "the cache."
         )
-        self.md = gui.add_markdown("no Z-width map yet")
+        self.md = gui.add_markdown("loading the Z-width map for these settings ...")
         z = np.zeros(2)
         self.plot = gui.add_uplot(
             (np.array([0.0, 1.0]), z, z),
@@ -251,54 +247,23 @@ class ZwidthPanel:
     def close(self) -> None:
         """Cancel a running computation; stop the workers and the page's own job manager."""
         self.cancel()
-        with self._pool_lock:
-            self._cancel_idle_stop()
-            self._drop_pool()
+        self.pool.close()
         if self._own_jobs:
             self.jobs.shutdown()
 
-    # ------------------------------------------------------------------ worker pool
-    def _take_pool(self) -> zwidth.LocalExecutor:
-        """The worker pool for a computation (made on first use, in the calling thread: its
-        workers inherit that thread's priority)."""
-        with self._pool_lock:
-            self._cancel_idle_stop()
-            if self._executor is None:
-                self._executor = zwidth.LocalExecutor(self.workers, batch=True)
-            self._pool_users += 1
-            return self._executor
+    @property
+    def _executor(self) -> zwidth.LocalExecutor | None:
+        """The pool's workers while they run (None: stopped)."""
+        return self.pool.executor
 
-    def _give_back_pool(self, failed: bool) -> None:
-        """A computation is done with the pool: a failed pool is stopped (the next
-        computation makes a new one), else it is stopped after :attr:`idle_s` unused."""
-        with self._pool_lock:
-            self._pool_users -= 1
-            if failed:
-                self._drop_pool()
-            if self._pool_users == 0 and self._executor is not None:
-                timer = threading.Timer(self.idle_s, self._stop_idle_pool)
-                timer.daemon = True
-                timer.start()
-                self._idle_timer = timer
+    @property
+    def idle_s(self) -> float:
+        """Seconds without a computation after which the worker pool is stopped [s]."""
+        return self.pool.idle_s
 
-    def _stop_idle_pool(self) -> None:
-        with self._pool_lock:
-            if self._pool_users == 0:
-                self._drop_pool()
-                self._idle_timer = None
-
-    def _cancel_idle_stop(self) -> None:
-        """Cancel a pending idle stop (pool lock held)."""
-        if self._idle_timer is not None:
-            self._idle_timer.cancel()
-            self._idle_timer = None
-
-    def _drop_pool(self) -> None:
-        """Stop the workers (pool lock held)."""
-        if self._executor is not None:
-            self._executor.close()
-            self._executor = None
-            log.info("Z-width workers stopped")
+    @idle_s.setter
+    def idle_s(self, seconds: float) -> None:
+        self.pool.idle_s = float(seconds)
 
     # ------------------------------------------------------------------ computing
     @property
@@ -307,22 +272,39 @@ class ZwidthPanel:
         sw = self.sweep
         return sw is not None and sw.job is not None and sw.job.active
 
+    def _state(self, params: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The runtime's published state (with ``params`` when given: the page's newest)."""
+        st = dict(self.rt.published)
+        if params is not None:
+            st["params"] = dict(params)
+        return st
+
+    def _target(self, st: dict[str, Any]) -> MapTarget:
+        """The map ``st`` needs: judged on the energy the light judges."""
+        element = str(st["params"]["element"])
+        values = self.values.get(element, [])
+        return target_of(st, light_of(st)["energy"], values, self.model)
+
     def compute(self, event: Any = None) -> None:
-        """Start a computation of the map for the session's element (the button; ``event``
-        the click, whose browser is told why when nothing starts)."""
-        params = self.rt.published["params"]
-        element = str(params["element"])
+        """Start a computation of the map the session needs (the button; ``event`` the click,
+        whose browser is told why when nothing starts)."""
+        st = self._state()
+        element = str(st["params"]["element"])
         if element not in ELEMENT_AXIS:
             self.act.notify(event, "Z-width", "choose the 'damping' or 'mass' element first")
             return
         if self.running:
             self.act.notify(event, "Z-width", "a computation is already running")
             return
-        sweep = _Sweep(element, list(self.values[element]), self.model)
-        cfg = live_config(self.rt)
-        job_params = {"element": element, "values": sweep.values, "model": self.model,
-                      "controller": cfg.controller, "plant": cfg.plant.profile,
-                      "source": "page"}  # fmt: skip
+        target = self._target(st)
+        sweep = _Sweep(target, list(self.values[element]))
+        cfg = live_config(self.rt, st)
+        # the settings the tab's lookup keys (zwidth_maps.find_map): the result lands there
+        settings = map_settings(target, cfg)
+        job_params = {"element": element, "values": sweep.values, "model": target.model,
+                      "controller": settings.controller or cfg.controller,
+                      "plant": cfg.plant.profile if target.model == cfg.model else "ideal",
+                      "energy": target.energy, "source": "page"}  # fmt: skip
 
         def run(progress: JobProgress) -> dict[str, Any]:
             out: dict[str, Any] = {}
@@ -330,26 +312,24 @@ class ZwidthPanel:
 
             def body() -> None:
                 _lower_priority()
-                ex = self._take_pool()
+                ex = self.pool.take()
                 kw: dict[str, Any] = {
                     "executor": ex,
                     "progress": progress,
                     "on_point": sweep.on_point,
                     "cancel": progress.cancelled,
-                    # the map draws k_max alone: search that criterion only
-                    "settings": zwidth.ZwidthSettings(criteria=zwidth.MAP_CRITERIA),
+                    "settings": settings,  # the map's criterion alone, its energy
                 }
                 try:
-                    if self.model == cfg.model:  # this page's settings
-                        out["result"] = zwidth.run_zwidth_session(cfg, element, sweep.values, **kw)
-                    else:  # another model (the paddle): its own standard trial
-                        out["result"] = zwidth.run_zwidth(element, sweep.values,
-                                                          model=self.model, **kw)  # fmt: skip
+                    out["result"] = zwidth.run_zwidth(
+                        element, sweep.values, model=settings.model, t_f=settings.t_f,
+                        controller=settings.controller, **kw,
+                    )  # fmt: skip
                 except BaseException as exc:  # handed to the job below
                     out["error"] = exc
                 finally:
                     error = out.get("error")
-                    self._give_back_pool(
+                    self.pool.give_back(
                         error is not None and not isinstance(error, zwidth.SweepCancelled)
                     )
 
@@ -370,7 +350,7 @@ class ZwidthPanel:
         self._shown_points = -1
         self._note = ""
         self._key = None
-        log.info("Z-width job %s: %s on %s, %d values", sweep.job.id, element, self.model,
+        log.info("Z-width job %s: %s on %s, %d values", sweep.job.id, element, target.model,
                  len(sweep.values))  # fmt: skip
 
     def cancel(self, event: Any = None) -> None:
@@ -382,17 +362,19 @@ class ZwidthPanel:
 
     # ------------------------------------------------------------------ updating
     def update(self, params: dict[str, Any]) -> None:
-        """Redraw for the session's ``params`` and the computation's progress (viewer thread)."""
+        """Redraw for the session's ``params`` (with the rest of its published state: plant,
+        light) and the computation's progress (viewer thread)."""
+        st = self._state(params)
         sw = self.sweep
         if sw is not None and sw.job is not None:
             if self.running:
-                self._show_running(sw, params)
+                self._show_running(sw, st)
                 return
             if self._shown_points != -2:  # finished since the last update
                 self._finish(sw)
-        self._draw_map(params)
+        self._draw_map(st)
 
-    def _show_running(self, sw: _Sweep, params: dict[str, Any]) -> None:
+    def _show_running(self, sw: _Sweep, st: dict[str, Any]) -> None:
         assert sw.job is not None
         self.button.disabled = True
         self.b_cancel.visible = True
@@ -403,7 +385,7 @@ class ZwidthPanel:
         pts = sorted(sw.points)
         if not sw.job.cancel_event.is_set():
             text = (
-                f"computing the Z-width map for '{sw.element}' on {self.model}: "
+                f"computing the Z-width map for '{sw.element}' on {sw.model}: "
                 f"{len(pts)} of {len(sw.values)} values done, {value:.0f} % of the trials"
             )
             if self.md.content != text:
@@ -411,7 +393,7 @@ class ZwidthPanel:
         if len(pts) != self._shown_points or sw.element != self._element:
             self._shown_points = len(pts)
             self._key = None
-            self._plot(sw.element, pts or None, params)
+            self._plot(sw.element, pts or None, st["params"])
 
     def _finish(self, sw: _Sweep) -> None:
         assert sw.job is not None
@@ -421,69 +403,88 @@ class ZwidthPanel:
         self.progress.visible = False
         self._key = None
         job = sw.job
+        ident = sw.target.ident
         if job.status == "done" and job.result is not None:
-            curve = _curve_from_result(job.result, sw.element, self.model)
-            self._curves[sw.element] = curve
+            curve = curve_of_result(job.result, sw.element, sw.model)
+            self._maps[ident] = MapView(curve, "computed") if curve else None
             log.info("Z-width job %s done (%s)", job.id, job.result.get("cache", "computed"))
         elif job.status == "cancelled":
-            self._curves[sw.element] = sorted(sw.points) or self._curves.get(sw.element)
+            if sw.points:  # the partial map, for these settings only
+                self._maps[ident] = MapView(sorted(sw.points), "computed (cancelled)")
             self._note = f"Computation cancelled after {len(sw.points)} values. "
         else:
             log.warning("Z-width job %s failed: %s", job.id, job.error)
             self._note = f"Z-width computation failed: {job.error}. "
 
-    def _load(self, element: str) -> None:
+    def _load(self, target: MapTarget, st: dict[str, Any]) -> None:
+        view: MapView | None = None
         try:
-            self._curves[element] = load_zwidth_curve(element, self.model)
+            cfg = live_config(self.rt, st)
+            view = find_map(target, list(self.values[target.element]), cfg)
+        except Exception:
+            log.exception("Z-width map lookup failed")
         finally:
-            self._loading.discard(element)
+            self._maps[target.ident] = view
+            self._loading.discard(target.ident)
 
-    def _draw_map(self, params: dict[str, Any]) -> None:
-        element = params["element"]
-        key = (element, params["k_e"], params["b_e"], params["m_d"])
+    def _draw_map(self, st: dict[str, Any]) -> None:
+        params = st["params"]
+        element = str(params["element"])
+        light = light_of(st)
+        key = (
+            element, params["k_e"], params["b_e"], params["m_d"], light["state"],
+            self._target(st).ident if element in ELEMENT_AXIS else None,
+        )  # fmt: skip
         if key == self._key:
             return
         self._key = key
         if element not in ELEMENT_AXIS:
+            self.target = None
             self.md.content = (
                 f"element '{element}': no damping element to sweep. Choose 'damping' or "
                 "'mass' to see its Z-width curve."
             )
             return
-        if element not in self._curves:
+        target = self._target(st)
+        self.target = target
+        if target.ident not in self._maps:
             # reading the cache can take a second (it checks the code version): not here
-            if element not in self._loading:
-                self._loading.add(element)
+            if target.ident not in self._loading:
+                self._loading.add(target.ident)
                 threading.Thread(
-                    target=self._load, args=(element,), name="hule-zwidth-load", daemon=True
+                    target=self._load, args=(target, st), name="hule-zwidth-load", daemon=True
                 ).start()
-            self.md.content = f"loading the Z-width map for '{element}' ..."
+            self.md.content = "loading the Z-width map for these settings ..."
             self._key = None  # look again at the next update
             return
-        curve = self._curves[element]
-        self.md.content = self._note + self._plot(element, curve, params)
+        view = self._maps[target.ident]
+        if view is None:
+            self._plot(element, None, params)
+            self.md.content = self._note + no_map_text(target)
+            return
+        at = self._plot(element, view.curve, params)
+        assert at is not None
+        self.md.content = self._note + map_text(target, view, params, at, light["state"])
 
-    def _plot(self, element: str, curve: Curve | None, params: dict[str, Any]) -> str:
-        """Draw ``curve`` and the red stem of the current setting; returns the verdict text."""
+    def _plot(
+        self, element: str, curve: Curve | None, params: dict[str, Any]
+    ) -> tuple[float, bool] | None:
+        """Draw ``curve`` and the red stem of the current setting; returns k_max [N/m] at the
+        setting's element value and whether that value is inside the curve's range (None
+        without a curve)."""
         name, label = ELEMENT_AXIS[element]
         value, k_e = float(params[name]), float(params["k_e"])
+        out: tuple[float, bool] | None = None
         # uPlot cannot take gaps (NaN) in this data: the current setting is drawn as a red stem
         # from 0 up to k_e at the element's value (three samples at the same x)
         if not curve:
-            text = f"no Z-width map yet for '{element}' (press Compute)"
             hi = max(2.0 * value, 1.0)
             xs = np.array([0.0, value, value, value, hi])
             self.plot.data = (xs, np.zeros(5), np.array([0.0, 0.0, k_e, 0.0, 0.0]))
         else:
             cx = np.array([c[0] for c in curve])
             cy = np.array([c[1] for c in curve])
-            k_at = float(np.interp(value, cx, cy))
-            verdict = "inside (passive)" if k_e <= k_at else "outside (expect E_c < 0)"
-            beyond = "" if cx[0] <= value <= cx[-1] else " (beyond the computed range)"
-            text = (
-                f"'{element}': at {label.split(' ')[0]} = {value:g}{beyond}, k_max is about "
-                f"{k_at:.0f} N/m; your k_e = {k_e:.0f} N/m is **{verdict}**."
-            )
+            out = (float(np.interp(value, cx, cy)), bool(cx[0] <= value <= cx[-1]))
             i = int(np.searchsorted(cx, value))
             xs = np.concatenate([cx[:i], [value] * 3, cx[i:]])
             ys = np.interp(xs, cx, cy)
@@ -493,4 +494,4 @@ class ZwidthPanel:
         if element != self._element:
             self._element = element
             self.plot.axes = ({"label": label}, {"label": "k_e [N/m]", "size": 60})
-        return text
+        return out
