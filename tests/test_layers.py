@@ -36,6 +36,7 @@ CORE: frozenset[str] = frozenset({
 TOP_LEVEL_LAYER: dict[str, str] = {
     **dict.fromkeys(CORE, "core"),
     "analysis": "analysis",
+    "device": "analysis",
     "recording": "recording",
     "server": "server",
     "cli": "cli",

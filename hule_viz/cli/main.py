@@ -15,12 +15,14 @@ from collections.abc import Sequence
 
 from hule_viz.cli import compare, lessons, plant, record, run, serve, study, zwidth
 from hule_viz.cli import controllers as controllers_cmd
+from hule_viz.cli import device as device_cmd
 from hule_viz.control import UnknownController
 from hule_viz.errors import HuleVizError
 
 __all__ = ["build_parser", "main"]
 
-COMMANDS = (run, serve, zwidth, study, compare, record, plant, lessons, controllers_cmd)
+COMMANDS = (run, serve, zwidth, study, compare, record, plant, lessons, controllers_cmd,
+            device_cmd)
 """The modules that register sub-commands, in the order ``--help`` lists them."""
 
 
