@@ -141,6 +141,21 @@ class FramedDevice:
         self._state = st
         return st
 
+    @property
+    def latest(self) -> DeviceState | None:
+        """The newest state report taken in so far (no polling)."""
+        return self._state
+
+    @property
+    def seq(self) -> int:
+        """The seq of the host's last frame."""
+        return self._seq
+
+    @property
+    def bad(self) -> int:
+        """Frames the host dropped (CRC, length, magic)."""
+        return self._decoder.bad
+
     def read(self) -> DeviceState | None:
         """The newest state report (None before the first); never blocks."""
         self.poll()
