@@ -336,13 +336,18 @@ def test_load_zwidth_curve_asks_the_module_then_reads_cache_files(
 
 def test_status_shows_the_light_and_a_divergence_in_red(session: Session) -> None:
     from hule_viz.server.viewer import status_html
+    from hule_viz.verdicts import light
 
     st = LiveRuntime(session, realtime=False).state()
     html = status_html(st)
     assert "passive" in html and "sim time" in html and "lateness" in html
-    st.update(passive=False)
+    st.update(passive=False, passive_measured=False, E_meas_min=-0.0123)
+    st["light"] = light(diverged=False, reason="", safety_cut=None, E_meas_min=-0.0123,
+                        eps_meas=1e-5, in_contact=True)  # fmt: skip
     assert "ACTIVE" in status_html(st)
     st.update(diverged=True, reason="joint speed 60 rad/s > 50 <v_max>")
+    st["light"] = light(diverged=True, reason=st["reason"], safety_cut=None, E_meas_min=-0.0123,
+                        eps_meas=1e-5, in_contact=True)  # fmt: skip
     html = status_html(st)
     assert "DIVERGED" in html and "Reset" in html and "&lt;v_max&gt;" in html
     assert "#b71c1c" in html  # red
@@ -437,8 +442,6 @@ def test_a_plant_change_rebuilds_the_live_session(rt: LiveRuntime) -> None:
     assert len(rows) == 15 and rows[-1, cols.index("t")] == pytest.approx(14 * rt.T)
     with pytest.raises(ParamError, match="T"):  # the loop's period is fixed while it runs
         rt.submit("set_options", plant_set={"T": 0.002}).result(5)
-    with pytest.raises(ParamError, match="model"):
-        rt.submit("set_options", model="paddle").result(5)
     assert rt.state()["plant"] == "able"  # refused: nothing changed
 
 

@@ -85,7 +85,7 @@ def test_the_scale_changes_live_and_the_clock_follows() -> None:
 
 def test_the_api_refuses_a_bad_scale_with_422_and_applies_a_good_one(tmp_path: Path) -> None:
     with _runtime(1.0) as rt:
-        client = TestClient(create_app(rt, recordings_dir=tmp_path))
+        client = TestClient(create_app(rt, recordings_dir=tmp_path), base_url="http://127.0.0.1")
         bad = {"kind": "set_options", "payload": {"time_scale": 7}}
         r = client.post("/api/sessions/live/commands", json=bad)
         assert r.status_code == 422, r.text

@@ -102,9 +102,9 @@ def test_the_plant_panel_applies_a_profile_and_shows_it(viewer: LiveViewer) -> N
     assert wait_until(lambda: rt.published["plant"] == "able")
     assert rt.published["plant_set"] == {"delay": delay}
     assert wait_until(lambda: f"**able** plant with delay = {delay}" in plant.md.content)
-    # the able plant's rotor bodies come before the hand: the scene poses bodies by name
+    # the able plant's rotor bodies come before the hand: the scene is rebuilt on its model
     bodies = rt.scene_info()["bodies"]
-    assert len(bodies) > len(viewer.rt.model.body_pos)  # more bodies than the start model
+    assert "rotor_j1" in bodies and len(bodies) == len(viewer.rt.model.body_pos)
     mj = viewer.overlays.mj
     hand = mj.body_names.index("human_hand")
     assert wait_until(lambda: mj.body_ids[hand] == bodies.index("human_hand"))

@@ -184,9 +184,19 @@ def test_lessons_tab_walks_the_course_and_applies_a_lesson(viewer: LiveViewer) -
     lp.cb_answer.value = True
     lp._show()
     assert course[0]["answer"] in lp.md_answer.content
-    # a paddle lesson cannot be applied to the live exoskeleton: the page says so
-    assert lesson_setup(course[0])["params"]["model"] == "paddle"
-    assert lp.b_apply.disabled and "paddle" in lp.md_note.content
+    # a paddle lesson applies live: the session switches to the paddle, drawn in the scene
+    paddle = lesson_setup(course[0])["params"]
+    assert paddle["model"] == "paddle"
+    assert not lp.b_apply.disabled
+    assert "switches the live session to the paddle model" in lp.md_note.content
+    lp.apply(_Event(), then=False)
+    assert wait_until(lambda: rt.published["model"] == "paddle", timeout=20)
+    want = {k: v for k, v in paddle.items() if k in live_params() and v is not None}
+    assert wait_until(lambda: all(rt.published["params"][k] == v for k, v in want.items()))
+    assert wait_until(lambda: rt.scene_info()["model"] == "paddle")
+    viewer.overlays.update(rt.snapshot)  # what the viewer thread does (not started here)
+    assert viewer.overlays.mj.body_names == ["paddle"]
+    assert viewer.overlays.wall.vertices.max() == pytest.approx(0.08)  # the paddle's wall
     lp.go(len(course) + 5)
     assert lp.index == len(course) - 1
     # a lesson on the exoskeleton with a pull: its preset, through the command model

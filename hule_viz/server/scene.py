@@ -5,7 +5,10 @@ the published body positions [m] and quaternions (w, x, y, z) (by body name when
 rebuilt with other bodies, :meth:`MujocoScene.set_body_order`); each visible geom becomes a mesh
 child of its body's node at the geom's fixed local pose. Primitive geoms (box, sphere,
 ellipsoid, capsule, cylinder, plane) are triangulated here; mesh geoms use the model's own
-vertices and faces. Nothing is re-added per frame.
+vertices and faces. Nothing is re-added per frame; another model (the live session switched
+from the exoskeleton to the paddle) replaces every node once (:meth:`MujocoScene.rebuild`).
+:func:`body_poses` gives the poses of a model's bodies from its joint positions (what instant
+replay draws from).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import mujoco
 import numpy as np
 import viser
 
-__all__ = ["MujocoScene", "geom_mesh", "quat_from_z"]
+__all__ = ["MujocoScene", "body_poses", "geom_mesh", "quat_from_z"]
 
 log = logging.getLogger(__name__)
 
@@ -160,6 +163,18 @@ def quat_from_z(n: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
+def body_poses(
+    m: mujoco.MjModel, qpos: np.ndarray, data: mujoco.MjData | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Body positions (nbody, 3) [m] and quaternions (nbody, 4) (w, x, y, z) of model ``m`` at
+    joint positions ``qpos`` (nq,) (forward kinematics only; ``data`` a scratch MjData of
+    ``m`` to reuse). Mocap bodies stay at the model's reference pose."""
+    d = mujoco.MjData(m) if data is None else data
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(m, d)
+    return d.xpos.copy(), d.xquat.copy()
+
+
 @dataclass(slots=True)
 class _BodyNode:
     bid: int
@@ -191,7 +206,28 @@ class MujocoScene:
         groups: Iterable[int] = (0, 1, 2),
     ) -> None:
         self.root = root
-        skip_g, skip_b, grp = set(skip_geoms), set(skip_bodies), set(groups)
+        self._scene = scene
+        self._groups = tuple(groups)
+        self._frames: list[viser.FrameHandle] = []
+        self._build(m, skip_geoms, skip_bodies)
+
+    def rebuild(
+        self, m: mujoco.MjModel, *, skip_geoms: Iterable[int] = (), skip_bodies: Iterable[int] = ()
+    ) -> None:
+        """Replace every node with those of model ``m`` (another model: other bodies and
+        geoms); the root, the groups drawn and this object stay."""
+        for mesh in self.mesh_handles.values():
+            mesh.remove()
+        for frame in self._frames:
+            frame.remove()
+        self._frames = []
+        self._build(m, skip_geoms, skip_bodies)
+
+    def _build(
+        self, m: mujoco.MjModel, skip_geoms: Iterable[int], skip_bodies: Iterable[int]
+    ) -> None:
+        scene, root = self._scene, self.root
+        skip_g, skip_b, grp = set(skip_geoms), set(skip_bodies), set(self._groups)
         self._nodes: list[_BodyNode] = []
         self.mesh_handles: dict[int, viser.MeshHandle] = {}
         self._base_colour: dict[int, tuple[int, int, int]] = {}
@@ -209,6 +245,7 @@ class MujocoScene:
             path = f"{root}/{bname}"
             # poses come from the simulation; start at the model's reference pose
             frame = scene.add_frame(path, show_axes=False)
+            self._frames.append(frame)
             if bid != 0:
                 self._nodes.append(_BodyNode(bid, bname, frame))
             for gid in gids:

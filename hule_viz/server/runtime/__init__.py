@@ -11,7 +11,6 @@ real-time scheduling).
 from hule_viz.server.runtime.live import (
     STATS_TICKS,
     LiveRuntime,
-    PublishedState,
     RuntimeStoppedError,
 )
 from hule_viz.server.runtime.loop import HandIntent
@@ -22,7 +21,6 @@ __all__ = [
     "STATS_TICKS",
     "HandIntent",
     "LiveRuntime",
-    "PublishedState",
     "Ring",
     "RuntimeStoppedError",
     "fork_available",

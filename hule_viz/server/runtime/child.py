@@ -5,7 +5,8 @@ loop waits for that lock and misses its ticks. So the loop can run in a child pr
 with the session in it. Commands go to it through one pipe as ``(cid, wire form)``
 (:func:`hule_viz.commands.command_to_dict`); it sends back, through a second pipe, command
 results (``("res", cid, ok, value, event)``), the published snapshot and state (``("pub",
-snapshot, state, scene or None)``) and ``("bye",)`` when it ends. Trace rows and lateness
+snapshot, state, scene or None)``; the scene's ``visual`` model only with the first scene of
+its layout) and ``("bye",)`` when it ends. Trace rows and lateness
 samples do not travel through the pipes: they are in shared memory
 (:class:`~hule_viz.server.runtime.ring.Ring`).
 """
@@ -48,9 +49,10 @@ def exc_from_wire(wire: tuple[str, str, str]) -> Exception:
 class PipeSink:
     """The child's :class:`~hule_viz.server.runtime.loop.Sink`: everything goes to the parent."""
 
-    def __init__(self, conn: Any, stop: threading.Event) -> None:
+    def __init__(self, conn: Any, stop: threading.Event, layout: int) -> None:
         self._conn = conn
         self._stop = stop
+        self._sent_layout = layout  # the parent has this layout's visual model
 
     def _send(self, msg: tuple[Any, ...]) -> None:
         try:
@@ -61,6 +63,11 @@ class PipeSink:
     def on_published(
         self, snapshot: Snapshot, state: dict[str, Any], scene: dict[str, Any] | None
     ) -> None:
+        if scene is not None:
+            if scene["layout"] == self._sent_layout:
+                scene = {k: v for k, v in scene.items() if k != "visual"}
+            else:
+                self._sent_layout = int(scene["layout"])
         self._send(("pub", snapshot, state, scene))
 
     def on_resolved(self, cid: int, ok: bool, value: Any, event: dict[str, Any] | None) -> None:
@@ -73,8 +80,8 @@ def child_main(loop: RuntimeLoop, cmd_rx: Any, res_tx: Any, parent_ends: list[An
     for conn in parent_ends:
         conn.close()
     loop.stop_event.clear()
-    loop.sink = PipeSink(res_tx, loop.stop_event)
-    for ring in (loop.rows, loop.late):
+    loop.sink = PipeSink(res_tx, loop.stop_event, loop.layout)
+    for ring in (loop.rows, loop.poses, loop.late):
         ring.prefault()  # before the first tick: no page faults in the loop's first lap
 
     def bridge() -> None:

@@ -37,7 +37,6 @@ from __future__ import annotations
 import atexit
 import concurrent.futures
 import contextlib
-import copy
 import logging
 import math
 import multiprocessing as mp
@@ -48,15 +47,18 @@ from typing import Any
 
 import numpy as np
 
+import hule_viz.server.runtime.layout as lay
 from hule_viz.commands import Command, check_time_scale, command_to_dict, parse_command
+from hule_viz.config import SessionConfig, apply_params
 from hule_viz.errors import ParamError
 from hule_viz.server.runtime.child import child_main, receive
+from hule_viz.server.runtime.layout import Layout, Layouts
 from hule_viz.server.runtime.loop import HandIntent, RuntimeLoop
 from hule_viz.server.runtime.ring import Ring
 from hule_viz.server.runtime.sched import SWITCH_INTERVAL, fork_available
 from hule_viz.session import Session, Snapshot
 
-__all__ = ["STATS_TICKS", "LiveRuntime", "PublishedState", "RuntimeStoppedError"]
+__all__ = ["STATS_TICKS", "LiveRuntime", "RuntimeStoppedError"]
 
 log = logging.getLogger(__name__)
 
@@ -69,25 +71,6 @@ RING_ROWS = 1 << 16
 
 class RuntimeStoppedError(RuntimeError):
     """The runtime was stopped before a submitted command could be applied."""
-
-
-class PublishedState(dict[str, Any]):
-    """The state dict the loop published last (:attr:`LiveRuntime.published`).
-
-    Transitional: :attr:`LiveRuntime.status` returns it, and calling it gives the protocol's
-    full status (:meth:`LiveRuntime.state`), so readers of the former ``status`` property
-    (``rt.status["t"]``) and callers of ``status()`` both work while they move to
-    :attr:`~LiveRuntime.published` and :meth:`~LiveRuntime.state`.
-    """
-
-    __slots__ = ("_full",)
-
-    def __init__(self, data: dict[str, Any], full: Callable[[], dict[str, Any]]) -> None:
-        super().__init__(data)
-        self._full = full
-
-    def __call__(self) -> dict[str, Any]:
-        return self._full()
 
 
 class _LocalSink:
@@ -153,25 +136,22 @@ class LiveRuntime:
         self.publish_hz = float(publish_hz)
         self.max_lag = float(max_lag)
         self.T = float(session.cfg.plant.T)
-        self._rows = Ring(RING_ROWS, session.trace.width)
+        self._rows = Ring(RING_ROWS, max(lay.ROW_WIDTH, session.trace.width))
+        self._poses = Ring(lay.POSE_ROWS, lay.POSE_WIDTH)
         self._late = Ring(RING_ROWS, 2)
-        self.columns: list[str] = list(session.trace.columns)
-        """Names of the trace columns (:meth:`trace_window`, :attr:`rows_ring`)."""
+        self._layouts = Layouts()
         self._loop = RuntimeLoop(
-            session, self._rows, self._late, _LocalSink(self),
+            session, self._rows, self._poses, self._late, _LocalSink(self),
             realtime=realtime, publish_hz=self.publish_hz, max_lag=self.max_lag,
             paused=bool(start_paused), loop_scenario=bool(loop_scenario),
             rt_priority=self.rt_priority, process=self.process,
             time_scale=check_time_scale(time_scale),
         )  # fmt: skip
-        self.model = copy.deepcopy(session.plant.visual)
-        """A copy of the plant's visual MjModel for readers (static geometry: geoms, lights;
-        the physics model has none); the session's own stays private."""
-        self.wall_geom_id = int(getattr(session.robot, "wall_geom_id", -1))
         self.snapshot: Snapshot = self._loop.snapshot
         """Latest published snapshot (replaced atomically by the loop)."""
-        self._state = PublishedState(self._loop.state, self.state)
-        self._scene: dict[str, Any] = self._loop.scene
+        self._state: dict[str, Any] = self._loop.state
+        self._scene: dict[str, Any] = {}
+        self._take_scene(self._loop.scene)
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
         self._pending: dict[int, concurrent.futures.Future[Any]] = {}
         self._next_cid = 0
@@ -289,7 +269,7 @@ class LiveRuntime:
         if not self._stopped:
             log.error("the runtime process exited unexpectedly")
             lost = {**self._state, "diverged": True, "reason": "runtime process exited"}
-            self._state = PublishedState(lost, self.state)
+            self._state = lost
         self._fail_pending()
 
     # ------------------------------------------------------------------ from the loop
@@ -298,9 +278,14 @@ class LiveRuntime:
     ) -> None:
         """Take what the loop published (its thread, or the receiver of a process runtime)."""
         if scene is not None:
-            self._scene = scene
+            self._take_scene(scene)
         self.snapshot = snapshot
-        self._state = PublishedState(state, self.state)
+        self._state = state
+
+    def _take_scene(self, scene: dict[str, Any]) -> None:
+        """Keep ``scene`` (without its visual model) and its layout."""
+        self._layouts.take(scene)
+        self._scene = {k: v for k, v in scene.items() if k != "visual"}
 
     def _on_resolved(self, cid: int, ok: bool, value: Any, event: dict[str, Any] | None) -> None:
         """Resolve command ``cid``'s future and tell the listeners (loop or receiver thread)."""
@@ -425,10 +410,9 @@ class LiveRuntime:
         mutate). A new object at every publish."""
         return self._state
 
-    @property
-    def status(self) -> PublishedState:
-        """:attr:`published`; calling it, ``status()``, gives :meth:`state` (transitional)."""
-        return self._state
+    def status(self) -> dict[str, Any]:
+        """:meth:`state` (the :class:`~hule_viz.commands.SessionProtocol`'s status)."""
+        return self.state()
 
     @property
     def hand_intent(self) -> HandIntent:
@@ -454,13 +438,53 @@ class LiveRuntime:
         """Lateness of the last ``ticks`` control ticks [s] (default: all kept, ~65 s)."""
         return self._late.last(self._late.cap if ticks is None else ticks)[:, 0].copy()
 
-    def trace_window(self, seconds: float, decimate: int = 1) -> tuple[list[str], np.ndarray]:
-        """The last ``seconds`` [s] of the trace since the last reset: (columns, rows (k, width)).
+    # ------------------------------------------------------------------ layouts
+    @property
+    def layout(self) -> Layout:
+        """The layout of the session as last published (model, columns, visual model)."""
+        return self._layouts.current
 
-        ``decimate`` keeps every n-th row (the newest row is always kept).
+    @property
+    def columns(self) -> list[str]:
+        """Names of the trace columns of the session as last published."""
+        return list(self.layout.columns)
+
+    @property
+    def model(self) -> Any:
+        """A copy of the plant's visual MjModel for readers (static geometry: geoms, lights;
+        the physics model has none); the session's own stays private. A new object when the
+        session is rebuilt on another model or plant."""
+        return self.layout.visual
+
+    @property
+    def wall_geom_id(self) -> int:
+        """The wall's geom in :attr:`model` (-1: none)."""
+        return self.layout.wall_geom_id
+
+    def trace_window(self, seconds: float, decimate: int = 1) -> tuple[list[str], np.ndarray]:
+        """The last ``seconds`` [s] of the trace since the last reset: (columns, rows (k,
+        len(columns))), the columns those rows have.
+
+        ``decimate`` keeps every n-th row (the newest row is always kept). Just after a
+        rebuild, before its layout is published, the window is empty.
         """
         rows = max(0, math.ceil(seconds / self.T))
-        return self.columns, self._rows.last(rows, max(1, int(decimate)))
+        return lay.tagged_window(self._rows, self._layouts, rows, max(1, int(decimate)))
+
+    def replay_window(self, seconds: float) -> tuple[Layout, np.ndarray, np.ndarray] | None:
+        """The last ``seconds`` [s] since the last reset with the poses to draw them:
+        (layout, trace rows (k, columns), joint positions (k, nq)) at every control step, the
+        rows whose pose is kept (the pose ring holds about 16 s); None when there is none."""
+        return lay.replay_window(self._rows, self._poses, self._layouts, seconds, self.T)
+
+    def config(self) -> SessionConfig:
+        """The :class:`~hule_viz.config.SessionConfig` of the live session as last published:
+        the configuration at :meth:`start` with the model, plant and live parameters the
+        state shows (in a process runtime the session object here is the one at start)."""
+        st = self._state
+        cfg = apply_params(self.session.cfg, {"model": st["model"]})
+        cfg = apply_params(cfg, {"plant": st["plant"], "plant_set": dict(st["plant_set"])})
+        return apply_params(cfg, dict(st["params"]))
 
     def scene_info(self) -> dict[str, Any]:
         """Static geometry for the viewer, republished after resets and wall changes.

@@ -17,6 +17,15 @@ wall-clock time is dropped, counted in ``dropped_s``, and the anchor moves forwa
 time never races to catch up. The real-time factor is simulated time advanced over wall-clock
 time elapsed, over the last second.
 
+Rings
+-----
+Every control step leaves one trace row in :attr:`RuntimeLoop.rows` and one pose row
+``(t, qpos...)`` in :attr:`RuntimeLoop.poses` (the joint positions the scene is drawn from, for
+instant replay); both rings start a new episode at each reset, tagged with the **layout**: a
+number that changes when the session is rebuilt on another model or plant (other trace
+columns, other bodies). The scene dict (:func:`~.state.scene_info`) carries the layout's
+columns and visual model, so a reader knows what the rows of an episode are.
+
 Commands (:mod:`hule_viz.commands`) arrive on :attr:`RuntimeLoop.queue` as ``(cid, command)``
 (validated by the caller; in a process runtime as their wire form) and are applied between
 control steps: the clock's own (``Play``, ``Pause``, ``SetOptions.loop_scenario`` and
@@ -92,6 +101,7 @@ class RuntimeLoop:
     Args:
         session: the session; from :meth:`run` on, only the loop thread touches it.
         rows: ring for the trace rows (one per control step).
+        poses: ring for ``(t [s], qpos...)`` (one per control step).
         late: ring for (lateness [s], compute time [s]) per real-time tick.
         sink: receiver of published state and command results.
         realtime: step against the wall clock (False: as fast as possible).
@@ -109,6 +119,7 @@ class RuntimeLoop:
         self,
         session: Session,
         rows: Ring,
+        poses: Ring,
         late: Ring,
         sink: Sink,
         *,
@@ -123,6 +134,7 @@ class RuntimeLoop:
     ) -> None:
         self.session = session
         self.rows = rows
+        self.poses = poses
         self.late = late
         self.sink = sink
         self.realtime = realtime
@@ -142,13 +154,17 @@ class RuntimeLoop:
         self.queue: queue.SimpleQueue[QueuedCommand | None] = queue.SimpleQueue()
         self.stop_event = threading.Event()
         self.width = rows.buf.shape[1]
+        self.layout = 0
+        """The layout of the rows (changes when a rebuild changes the columns or bodies)."""
+        self._pose = np.zeros(poses.buf.shape[1])
+        self._check_fits(session)
         self._unsubscribe: Callable[[], None] = lambda: None  # observing the trace while running
         self.base_status: dict[str, Any] = base_status(session)
         """:func:`~.state.base_status` as of the last change (commands, resets); its dynamic keys
         are refreshed at every publish (:func:`~.state.make_state`)."""
         self._dirty = False
         self._new_episode = False  # a reset since the clock was anchored
-        self.scene = scene_info(session, 1)
+        self.scene = scene_info(session, 1, self.layout)
         self._sent_scene = -1
         self._rtf_hist: list[tuple[float, float]] = []
         self.snapshot: Snapshot = session.snapshot()
@@ -164,11 +180,17 @@ class RuntimeLoop:
     # ------------------------------------------------------------------ trace observer
     def _on_row(self, row: np.ndarray) -> None:
         self.rows.push(row)
+        qpos = self.session.plant.d.qpos
+        pose = self._pose
+        pose[0] = row[0]
+        pose[1 : 1 + qpos.shape[0]] = qpos
+        self.poses.push(pose)
         self.steps += 1
         self.total_steps += 1
 
-    def _on_clear(self) -> None:  # a reset: a new episode of the ring
-        self.rows.mark_start()
+    def _on_clear(self) -> None:  # a reset: a new episode of the rings
+        self.rows.mark_start(self.layout)
+        self.poses.mark_start(self.layout)
         self.steps = 0
         self._dirty = True
         self._new_episode = True
@@ -314,26 +336,36 @@ class RuntimeLoop:
         self._refresh()
         return result
 
+    def _check_fits(self, s: Session) -> None:
+        """Refuse a session whose rows do not fit the rings (raises ParamError)."""
+        if s.trace.width > self.width:
+            raise ParamError(
+                "model", f"{s.cfg.model!r} has {s.trace.width} trace columns; the live rings "
+                f"hold {self.width}",
+            )  # fmt: skip
+        if 1 + s.plant.m.nq > self.poses.buf.shape[1]:
+            raise ParamError(
+                "model", f"{s.cfg.model!r} has {s.plant.m.nq} joint positions; the pose ring "
+                f"holds {self.poses.buf.shape[1] - 1}",
+            )  # fmt: skip
+
     def _set_options(self, cmd: SetOptions) -> dict[str, Any]:
         s = self.session
-        if cmd.model is not None and cmd.model != s.cfg.model:
-            raise ParamError(
-                "model", f"the live session runs {s.cfg.model!r}; its model is chosen when the "
-                "server starts (hule-viz serve)",
-            )  # fmt: skip
         if cmd.plant_set is not None and float(cmd.plant_set.get("T", self.T)) != self.T:
             raise ParamError(
                 "T", f"the live loop's control period is fixed at {self.T:g} s while it runs"
             )
         out: dict[str, Any] = {}
-        rest = dataclasses.replace(cmd, loop_scenario=None, model=None, time_scale=None)
+        if cmd.model == s.cfg.model:
+            cmd = dataclasses.replace(cmd, model=None)
+        rest = dataclasses.replace(cmd, loop_scenario=None, time_scale=None)
         if rest != SetOptions():
             trace = s.trace
             out = s.apply(rest)
-            if s.trace is not trace:  # rebuilt: observe the new trace, a new episode
+            if s.trace is not trace:  # rebuilt: observe the new trace, a new layout
                 self._unsubscribe()
-                if s.trace.width != self.width:
-                    raise ParamError("plant", "the rebuilt session's trace has other columns")
+                self._check_fits(s)
+                self.layout += 1
                 self._unsubscribe = s.trace.subscribe(self._on_row, self._on_clear)
                 self._on_clear()
             self._refresh()
@@ -353,7 +385,7 @@ class RuntimeLoop:
         s = self.session
         self.base_status = base_status(s)
         self._dirty = False
-        self.scene = scene_info(s, self.scene["version"] + 1)
+        self.scene = scene_info(s, self.scene["version"] + 1, self.layout)
         self._rtf_hist = [(time.perf_counter(), s.plant.time)]
 
     # ------------------------------------------------------------------ publishing

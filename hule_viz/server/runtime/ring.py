@@ -21,13 +21,19 @@ import numpy as np
 
 __all__ = ["Ring"]
 
+_HEAD = 24
+"""Bytes before the rows: the counters ``n``, ``start`` and ``tag`` (int64 each)."""
+
 
 class Ring:
     """Fixed-capacity ring of float64 rows, one writer, lock-free readers.
 
     The writer fills row ``n % cap`` and then increments ``n`` (a single 8-byte store). A
     reader copies a range and then checks that the writer has not lapped it; with a capacity
-    well above the longest window read, it never retries.
+    well above the longest window read, it never retries. A row may be narrower than the ring
+    (a model whose trace has fewer columns): it fills the first columns. Each episode carries
+    a ``tag`` (an int the writer sets with :meth:`mark_start`, for example which columns its
+    rows have), which readers check with :meth:`last_tagged`.
 
     Args:
         capacity: rows kept.
@@ -37,9 +43,9 @@ class Ring:
     def __init__(self, capacity: int, width: int) -> None:
         self.cap = capacity
         # anonymous shared memory: a forked child writes, the parent reads the same pages
-        self._mem = mmap.mmap(-1, 16 + 8 * capacity * width)
-        self._ctr = np.ndarray((2,), np.int64, self._mem, 0)  # n, start
-        self.buf = np.ndarray((capacity, width), np.float64, self._mem, 16)
+        self._mem = mmap.mmap(-1, _HEAD + 8 * capacity * width)
+        self._ctr = np.ndarray((3,), np.int64, self._mem, 0)  # n, start, tag
+        self.buf = np.ndarray((capacity, width), np.float64, self._mem, _HEAD)
         """The rows, (cap, width); row ``i`` of the stream is ``buf[i % cap]``."""
         self._page_bytes()[:] = 0  # commit every page now (they are zero already)
 
@@ -70,10 +76,15 @@ class Ring:
         """Index of the first row of the current episode (after the last reset)."""
         return int(self._ctr[1])
 
+    @property
+    def tag(self) -> int:
+        """The tag of the current episode (:meth:`mark_start`)."""
+        return int(self._ctr[2])
+
     def push(self, row: np.ndarray) -> None:
-        """Append one row (writer only)."""
+        """Append one row of at most ``width`` values (writer only)."""
         n = int(self._ctr[0])
-        self.buf[n % self.cap] = row
+        self.buf[n % self.cap, : row.shape[0]] = row
         self._ctr[0] = n + 1
 
     def push2(self, a: float, b: float) -> None:
@@ -84,8 +95,12 @@ class Ring:
         row[1] = b
         self._ctr[0] = n + 1
 
-    def mark_start(self) -> None:
-        """Start a new episode at the next row (writer only)."""
+    def mark_start(self, tag: int | None = None) -> None:
+        """Start a new episode at the next row, tagged ``tag`` (None: the same tag; writer
+        only). The tag is stored before the start, so a reader that sees the new start sees
+        the new tag."""
+        if tag is not None:
+            self._ctr[2] = tag
         self._ctr[1] = self._ctr[0]
 
     @property
@@ -110,3 +125,11 @@ class Ring:
             if attempt == 3:  # a writer that laps the margin every time: the rows still intact
                 return out[rows_at > n2 - self.cap]
         return np.zeros((0, self.buf.shape[1]))
+
+    def last_tagged(self, rows: int, stride: int = 1) -> tuple[int, np.ndarray]:
+        """``(tag, rows)``: :meth:`last` with the tag of the episode those rows belong to."""
+        while True:
+            tag = self.tag
+            out = self.last(rows, stride)
+            if self.tag == tag:  # no new episode began while copying
+                return tag, out

@@ -10,6 +10,7 @@ import numpy as np
 from hule_viz.config import plant_overrides
 from hule_viz.jsonable import to_json
 from hule_viz.session import session_status
+from hule_viz.verdicts import dynamic_status
 
 if TYPE_CHECKING:
     from hule_viz.server.runtime.loop import RuntimeLoop
@@ -33,31 +34,21 @@ def make_state(loop: RuntimeLoop, rtf: float) -> dict[str, Any]:
     own keys (as in :meth:`LiveRuntime.status`, without the timing statistics); ``rtf`` is the
     real-time factor over the last second.
 
+    The dynamic keys (time, energies and their verdicts, the safety cut, the light) are
+    :func:`hule_viz.verdicts.dynamic_status`, computed at every publish.
     The status's static part (``t_end``, ``model``, ``scenario``, ``controller``, ``params``,
     ``plant``, ``plant_set``) is the loop's :attr:`~RuntimeLoop.base_status`
     (:func:`base_status`), rebuilt after each change; building the
     parameters costs about as much as a control step, too much for every publish.
     """
     s = loop.session
-    w = s.wall
-    passive = bool(w.passive) and not s.diverged
+    dyn = dynamic_status(s)
     intent = loop.intent
     return {
         **loop.base_status,
-        # the dynamic keys of session_status, as it computes them
-        "t": float(s.plant.time),
-        "diverged": bool(s.diverged),
-        "reason": s.reason,
-        "passive": passive,
-        "in_contact": bool(s.in_contact),
-        "E_c": float(w.E_c),
-        "E_min": float(w.E_min),
-        "eps": float(w.eps),
-        "f_c": float(s.f_c),
-        "trace_rows": len(s.trace),
-        "wall_time_s": float(s.wall_time),
+        **dyn,  # the dynamic keys of session_status
         # the loop's
-        "stable": passive,
+        "stable": dyn["passive"] and dyn["safety_cut"] is None,
         "paused": loop.paused,
         "realtime_factor": float(rtf),
         "realtime": loop.realtime,
@@ -72,11 +63,15 @@ def make_state(loop: RuntimeLoop, rtf: float) -> dict[str, Any]:
     }
 
 
-def scene_info(s: Session, version: int) -> dict[str, Any]:
+def scene_info(s: Session, version: int, layout: int = 0) -> dict[str, Any]:
     """Static geometry for the page: ``normal`` wall outward normal (3,), ``z_e`` [m],
     ``wall_centre`` (3,) [m], ``wall_half`` (2,) [m], ``wall_enabled``, ``path`` desired path
     waypoints (k, 3) [m], ``x_start`` hand start (3,) [m], ``t_end`` [s], ``bodies`` the
-    model's body names by index (a rebuilt plant may add rotor bodies), ``version``."""
+    model's body names by index (a rebuilt plant may add rotor bodies), ``version``; and the
+    rows' ``layout`` (:class:`~hule_viz.server.runtime.loop.RuntimeLoop`): ``model`` (its
+    name), ``columns`` and ``channels`` ((name, width) pairs) of the trace, ``nq`` (joint
+    positions in a pose row), ``wall_geom_id`` and ``visual`` (the plant's visual MjModel: the
+    session's own object; a reader copies it)."""
     m = s.plant.visual  # the geoms' model (the physics model has none); same bodies
     gid = getattr(s.robot, "wall_geom_id", -1)
     if gid >= 0:
@@ -101,4 +96,11 @@ def scene_info(s: Session, version: int) -> dict[str, Any]:
             mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) or f"body{i}" for i in range(m.nbody)
         ),
         "version": version,
+        "layout": layout,
+        "model": s.cfg.model,
+        "columns": tuple(s.trace.columns),
+        "channels": tuple((name, sl.stop - sl.start) for name, sl in s.trace.channels.items()),
+        "nq": int(m.nq),
+        "wall_geom_id": int(gid),
+        "visual": m,
     }

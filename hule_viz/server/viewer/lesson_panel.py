@@ -1,15 +1,14 @@
 """The Lessons tab: the course of :func:`hule_viz.lessons.load_lessons`, one lesson at a time.
 
 Each lesson shows its title, question and what to watch; **Apply** puts the live session on the
-lesson's preset through the command model (plant first when it differs, then the live
-parameters, the person's pull, reset, play), as the presets folder does; **Next step** applies
-the lesson's ``then`` change; **Run headless** runs the lesson as ``hule-viz lessons`` checks it
-(:func:`hule_viz.lessons.run_lesson`, in a background thread of this process) and shows what it
-showed beside the lesson's ``expect``; **Show the answer** reveals the answer. Lessons on the
-1-DoF paddle (docs/theory.md#closed-forms) cannot be applied to the live exoskeleton (its model
-is chosen when the server starts): for them the page says so and runs them headless. Parameters
-the live session cannot change while it runs (for example ``t_reg``) are named when the lesson
-sets them otherwise.
+lesson's preset through the command model (model and plant first when they differ: the live
+session switches between the exoskeleton and the 1-DoF paddle, docs/theory.md#closed-forms;
+then the live parameters, the person's pull, reset, play), as the presets folder does;
+**Next step** applies the lesson's ``then`` change; **Run headless** runs the lesson as
+``hule-viz lessons`` checks it (:func:`hule_viz.lessons.run_lesson`, in a background thread of
+this process) and shows what it showed beside the lesson's ``expect``; **Show the answer**
+reveals the answer. Parameters the live session cannot change while it runs (for example
+``t_reg``) are named when the lesson sets them otherwise.
 """
 
 from __future__ import annotations
@@ -110,9 +109,6 @@ class LessonPanel:
         self.cb_answer.value = False  # type: ignore[misc]
         self._show()
 
-    def _live_ok(self, setup: dict[str, Any]) -> bool:
-        return str(setup["params"].get("model", "hule7")) == str(self.rt.published["model"])
-
     def _show(self) -> None:
         if not self.lessons:
             self.md.content = "No lessons found."
@@ -120,32 +116,26 @@ class LessonPanel:
         ls = self.lesson
         setup = lesson_setup(ls)
         self.md.content = lesson_markdown(ls, self.index, len(self.lessons))
-        live = self._live_ok(setup)
-        self.b_apply.disabled = not live
         then = ls.get("then")
-        self.b_then.visible = bool(then) and live
+        self.b_then.visible = bool(then)
         if then:
             self.b_then.label = "Next step: " + ", ".join(
                 f"{k} = {_fmt(v)}" for k, v in then.get("set", {}).items()
             )
-        self.md_note.content = self._note(setup, live)
+        self.md_note.content = self._note(setup)
         self.md_run.content = self._run_text(ls["id"])
         answer = str(ls["answer"])
         if then and then.get("text"):
             answer += f"\n\n*Then.* {then['text']}"
         self.md_answer.content = answer if self.cb_answer.value else " "
 
-    def _note(self, setup: dict[str, Any], live: bool) -> str:
+    def _note(self, setup: dict[str, Any]) -> str:
         p = setup["params"]
-        if not live:
-            return (
-                f"This lesson runs on the **{p['model']}** model; the live session runs "
-                f"**{self.rt.published['model']}** (its model is chosen when the server starts). "
-                "Run it headless here, or `hule-viz run --preset` / `hule-viz lessons` on a "
-                "command line."
-            )
         fixed = self._fixed_differences(p)
-        parts = [f"Preset **{setup['preset']}**, plant **{p['plant']}**."]
+        model = str(p.get("model", "hule7"))
+        parts = [f"Preset **{setup['preset']}**, model **{model}**, plant **{p['plant']}**."]
+        if model != str(self.rt.published["model"]):
+            parts.append(f"Apply switches the live session to the {model} model.")
         if setup.get("hand"):
             parts.append("The person's hand pulls toward a target (drag it in the scene).")
         if fixed:
@@ -157,7 +147,7 @@ class LessonPanel:
 
     def _fixed_differences(self, p: dict[str, Any]) -> list[str]:
         """Configuration parameters the lesson sets that the live session cannot change now."""
-        cfg = getattr(self.rt.session, "cfg", None)
+        cfg = self.rt.config()  # the live session's, as published
         live = set(live_params())
         skip = {"plant", "plant_set", "model", "hand_target", "stiffness", *live}
         out = []
@@ -172,15 +162,12 @@ class LessonPanel:
     def apply(self, event: Any, *, then: bool) -> None:
         """Put the live session on the lesson (``then``: after its next step); reset, play."""
         setup = lesson_setup(self.lesson)
-        if not self._live_ok(setup):
-            self.act.notify(event, "Not applied", "this lesson runs on another model: run it "
-                            "headless")  # fmt: skip
-            return
         p = setup["then_params"] if then and setup.get("then_params") else setup["params"]
+        model = str(p.get("model", "hule7"))
         plant = (str(p.get("plant", "ideal")), dict(p.get("plant_set") or {}))
         st = self.rt.published
-        if plant != (st.get("plant"), dict(st.get("plant_set") or {})):
-            self.act.submit(event, "set_options", plant=plant[0], plant_set=plant[1])
+        if model != st.get("model") or plant != (st.get("plant"), dict(st.get("plant_set") or {})):
+            self.act.submit(event, "set_options", model=model, plant=plant[0], plant_set=plant[1])
         names = set(live_params())
         self.act.submit(event, "set_params", **{k: v for k, v in p.items() if k in names})
         hand = setup.get("hand")

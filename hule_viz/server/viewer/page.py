@@ -15,7 +15,8 @@ session: a change made in one browser is applied to the session and shows in all
 ``client`` (per-client mode, :mod:`hule_viz.server.clients`), they are that browser's alone and
 drive its own session.
 
-Panels (one module each): :mod:`.controls` (run, wall, controller), :mod:`.preset_panel`,
+Panels (one module each): :mod:`.controls` (run, wall, controller), :mod:`.replay_panel`
+(the time scale and instant replay), :mod:`.preset_panel`,
 :mod:`.plant_panel` (the device), :mod:`.hand` (the person's intent), :mod:`.overlays` (the
 3D scene), :mod:`.plots` (traces), :mod:`.subsystems` (VDC's virtual power flows and mass
 estimates), :mod:`.lesson_panel` (the lesson course), :mod:`.zwidth_panel` (the Z-width map and
@@ -38,7 +39,7 @@ import viser
 
 from hule_viz.control import available_controllers
 from hule_viz.errors import ParamError
-from hule_viz.params import CHOICES
+from hule_viz.params import TABLE
 from hule_viz.recording import DEFAULT_DIR
 from hule_viz.server.jobs import JobManager
 from hule_viz.server.runtime import LiveRuntime
@@ -52,6 +53,7 @@ from hule_viz.server.viewer.plots import TracePlots
 from hule_viz.server.viewer.preset_panel import PresetPanel
 from hule_viz.server.viewer.presets import load_presets
 from hule_viz.server.viewer.recordings_panel import RecordingsPanel
+from hule_viz.server.viewer.replay_panel import ReplayPanel
 from hule_viz.server.viewer.status import status_html
 from hule_viz.server.viewer.subsystems import SubsystemsPanel
 from hule_viz.server.viewer.zwidth_panel import ZwidthPanel
@@ -129,8 +131,9 @@ class LiveViewer:
             raise ParamError("sync_hz", f"{sync_hz:g} Hz out of range [1, scene_hz]")
         if not (0.1 <= status_hz <= scene_hz):
             raise ParamError("status_hz", f"{status_hz:g} Hz out of range [0.1, scene_hz]")
-        if zwidth_model not in CHOICES["model"]:
-            raise ParamError("zwidth_model", f"must be one of {', '.join(CHOICES['model'])}")
+        if zwidth_model not in TABLE["model"].choices:
+            models = ", ".join(TABLE["model"].choices)
+            raise ParamError("zwidth_model", f"must be one of {models}")
         self.rt = runtime
         self.server = server
         self.client = client
@@ -198,10 +201,9 @@ class LiveViewer:
         )
         srv.scene.set_up_direction("+z")
         # a view from the front right of the person, onto the hand and the wall
-        cam = srv.initial_camera if self.client is None else self.client.camera
-        cam.position = (0.78, -0.72, 0.02)
-        cam.look_at = (0.16, 0.02, -0.27)
         self.overlays = SceneOverlays(self.rt, srv)
+        # a view from the front right of the person, onto the hand and the wall
+        self.overlays.aim_camera(srv.initial_camera if self.client is None else self.client.camera)
         gui.main_panel.dock_right()
         gui.main_panel.set_width(400)
         gui.add_markdown(
@@ -216,9 +218,9 @@ class LiveViewer:
         self.md_session = gui.add_markdown(label)
         self.status = gui.add_html(status_html(st))
         self.run_controls = RunControls(srv, act, st)
+        self.replay = ReplayPanel(self.rt, srv, act, self.recordings_dir)
         self.preset_panel = PresetPanel(self.rt, srv, act, self.presets)
         ctrls = list(available_controllers())
-        ctrls = [c for c in CHOICES["controller"] if c in ctrls]
         if st["params"]["controller"] not in ctrls:
             ctrls.append(st["params"]["controller"])
         self.controls = SessionControls(srv, act, st, ctrls)
@@ -242,7 +244,7 @@ class LiveViewer:
             self.recordings = RecordingsPanel(srv, self.recordings_dir)
         self.panel.dock_left()
         self.panel.set_width(440)
-        self.panels: list[Panel] = [self.run_controls, self.controls, self.plant]
+        self.panels: list[Panel] = [self.run_controls, self.replay, self.controls, self.plant]
         """Panels synced from the state at ``trace_hz`` (the Z-width panel and the traces are
         updated beside them)."""
 
@@ -276,12 +278,14 @@ class LiveViewer:
             raise
 
     def _tick(self, ready: set[str], last_t: float | None) -> float | None:
-        """One update (in Viser's event loop): the poses when the session moved or anything is
-        due, then the due slower updates. Returns the simulated time shown."""
-        snap = self.rt.snapshot
+        """One update (in Viser's event loop): the poses when the session (or the replay shown
+        instead of it) moved or anything is due, then the due slower updates. Returns the
+        simulated time shown."""
+        shown = self.replay.current()
+        snap, moment = (self.rt.snapshot, None) if shown is None else shown
         if snap.t != last_t or ready:
             with self.target.atomic():
-                self.overlays.update(snap)
+                self.overlays.update(snap, moment)
             self._counts["scene"] += 1
             last_t = snap.t
         if ready:
@@ -299,7 +303,7 @@ class LiveViewer:
             try:
                 now = time.perf_counter()
                 ready = {k for k, t in due.items() if now >= t}
-                if ready or self.rt.snapshot.t != last_t:
+                if ready or self.replay.active or self.rt.snapshot.t != last_t:
                     last_t = self.on_viser_loop(self._tick, ready, last_t)
                 for k in ready:
                     due[k] = max(due[k] + dts[k], now - dts[k])
@@ -320,8 +324,9 @@ class LiveViewer:
         geometry, Z-width panel), ``status`` (the readout)."""
         if "trace" in ready:
             path = self.plots.update()
-            if path is not None:
-                self.overlays.set_hand_path(path)
+            replayed = self.replay.update()  # the replay's path while one is shown
+            if replayed is not None or (path is not None and not self.replay.active):
+                self.overlays.set_hand_path(replayed if replayed is not None else path)
             self._counts["trace"] += 1
         if "subsystems" in ready:
             self.subsystems.update()

@@ -171,7 +171,10 @@ class SubsystemsPanel:
         """Redraw from the ring (viewer thread)."""
         st = self.rt.published
         controller = str(st["params"]["controller"])
-        _, recent = self.rt.trace_window(AVERAGE_S)
+        cols, recent = self.rt.trace_window(AVERAGE_S)
+        if cols != list(self._ix):  # the session was rebuilt on another model: other columns
+            self._ix = {c: i for i, c in enumerate(cols)}
+            self.has_vdc = all(c in self._ix for c in (*self.flows, "vpf_tip"))
         if controller != "vdc" or not self.has_vdc:
             self._untint()
             self._other(controller, recent)
