@@ -61,8 +61,12 @@ CHANNELS = ("f_c", "delta", "delta_true", "v", "a", "imp_res", "vpf_tip",
 def growth_order(trace: Path, window: float = 0.01, factor: float = 10.0) -> dict:
     """When each channel's peak-to-peak over WINDOW first exceeds FACTOR x its value over the
     first WINDOW of contact (the touch: the channel "starts to grow"), and the first torques
-    to saturate. Channels are the trace's columns (CHANNELS)."""
+    to saturate. Channels are the trace's columns (CHANNELS); a run the safety layer cut is
+    read up to its cut (the rows after it have the drives off)."""
     cols = _read_trace(trace)
+    if "cut" in cols and (cols["cut"] > 0.5).any():
+        stop = int(np.argmax(cols["cut"] > 0.5))
+        cols = {k: v[:stop] for k, v in cols.items()}
     t = cols["t"]
     touch = np.nonzero(cols["f_c"] > 0)[0]
     if not len(touch):
@@ -103,14 +107,6 @@ def _read_trace(trace: Path) -> dict[str, np.ndarray]:
     with trace.open() as fh:
         rows = list(csv.DictReader(fh))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-
-
-def measured_port_energy(trace: Path) -> tuple[float, float]:
-    """(min, end) of the energy into the wall on the MEASURED penetration delta (the encoder
-    side), sum_k f_c(k) (delta(k+1) - delta(k)), from the control-rate trace [J]."""
-    c = _read_trace(trace)
-    e = np.concatenate([[0.0], np.cumsum(c["f_c"][:-1] * np.diff(c["delta"]))])
-    return float(e.min()), float(e[-1])
 
 
 def _close(a: float, b: float) -> bool:

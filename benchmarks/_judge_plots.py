@@ -36,10 +36,11 @@ def _plot_fig4bc(work: Path, path: Path) -> None:
                 alpha=0.6 if el == "mass" and plant == "ideal" else 1.0,
                 label=label[el],
             )
-            axes[1, j].plot(t, 1e3 * c["E_c"], color=color, lw=1, label=f"{label[el]}: E_c")
-            e = np.concatenate([[0.0], np.cumsum(c["f_c"][:-1] * np.diff(c["delta"]))])
             axes[1, j].plot(
-                t, 1e3 * e, color=color, lw=1, ls="--", label=f"{label[el]}: encoder side"
+                t, 1e3 * c["E_meas"], color=color, lw=1.2, label=f"{label[el]}: E_meas (measured)"
+            )
+            axes[1, j].plot(
+                t, 1e3 * c["E_c"], color=color, lw=1, ls="--", label=f"{label[el]}: E_c (port)"
             )
         axes[0, j].set_title(f"{plant}: k_e = 2500 N/m, t_f = 5 s")
         axes[0, j].set_ylabel("contact force f_c [N]")

@@ -6,11 +6,13 @@
 
 Target (the paper's observations on the bare device only, never the damping elements):
 
-A. Fig. 4b: the bare wall (element none) at k_e = 2500 N/m, t_f = 5 s is NOT passive, and
-   with a margin: at 2000 N/m neither (A2), so the bare boundary lies clearly below 2500 N/m;
-B. Fig. 5: square path, t_f 5 s, k_e 1000 N/m: e_o < 1 deg, x-y error < 1 cm, no divergence;
-C. Fig. 6: square path, t_f 2 s, k_e 1000 N/m: x-y < 1 cm, e_o < 2 deg;
-D. Fig. 7: square path, t_f 2 s, k_e 1500 N/m: stable (no divergence).
+A. Fig. 4b: the bare wall (element none) at k_e = 2500 N/m, t_f = 5 s is NOT passive on the
+   measured energy E_meas (eq. 27 on the encoders, what the paper plotted), and with a margin:
+   at 2000 N/m neither (A2), so the bare boundary lies clearly below 2500 N/m;
+B. Fig. 5: square path, t_f 5 s, k_e 1000 N/m: e_o < 1 deg, x-y error < 1 cm, no divergence
+   and no safety cut;
+C. Fig. 6: square path, t_f 2 s, k_e 1000 N/m: x-y < 1 cm, e_o < 2 deg (the same);
+D. Fig. 7: square path, t_f 2 s, k_e 1500 N/m: stable (the same).
 
 (B-D with the paper's varying virtual mass m_d = 0.14 kg, as in the paper's figures.)
 
@@ -81,9 +83,9 @@ def run_check(plant: dict[str, Any], check: str) -> dict[str, Any]:
     r = s.run()
     err = r.get("max_err", {})
     out = {
-        "passive": bool(r["passive"]),
-        "diverged": bool(r["diverged"]),
-        "E_margin": float(r["E_c_min"] / r["eps"]),
+        "passive": bool(r["passive_measured"]),
+        "diverged": bool(r["diverged"]) or r["safety_cut"] is not None,
+        "E_margin": float(r["E_meas_min"] / r["eps_meas"]),
         "e_xy_mm": float(err.get("e_pxy_mm", float("nan"))),
         "e_o_deg": float(err.get("e_o_deg", float("nan"))),
         "stability": r["stability"],

@@ -4,7 +4,7 @@ Reruns every result of docs/judged.md through the public command line and prints
 (Markdown). Sections (all by default, in this order; each can be run alone):
 
 - ``fig4bc``: Fig. 4b-c, the wall at k_e = 2500 N/m, t_f = 5 s, element none / b_e = 5 /
-  m_d = 0.14, both profiles (``hule-viz run ... --plot``), and for the runs that diverge the
+  m_d = 0.14, both profiles (``hule-viz run ... --plot``), and for the unstable runs the
   order in which the trace's channels start to grow (which channel goes first);
 - ``table1``: Table I (``hule-viz compare [--plant able] --json``) and the passivity of its
   task (``hule-viz run --scenario square ...``);
@@ -44,7 +44,6 @@ from _judge_common import (
     _k,
     _read_trace,
     growth_order,
-    measured_port_energy,
 )
 from _judge_plots import _plot_fig4a, _plot_fig4bc, _plot_one_factor
 
@@ -64,40 +63,42 @@ def fig4bc(work: Path, reuse: bool) -> dict:
                     "--plot", str(FIG / f"judged_contact_{plant}_{el}.png"),
                     "--out", str(work / f"trace_{plant}_{el}.csv"), "--json"]  # fmt: skip
             r = _cmd(args, work / f"run_{plant}_{el}.json", reuse)
-            if r is not None:
-                r["E_meas"] = measured_port_energy(work / f"trace_{plant}_{el}.csv")
-                if r.get("diverged"):
-                    r["growth"] = growth_order(work / f"trace_{plant}_{el}.csv")
+            if r is not None and (r.get("diverged") or r.get("safety_cut")):
+                r["growth"] = growth_order(work / f"trace_{plant}_{el}.csv")
             res[(plant, el)] = r
     _plot_fig4bc(work, FIG / "judged_fig4bc.png")
     print("\n### Fig. 4b-c: the wall at k_e = 2500 N/m, t_f = 5 s\n")
     print(
-        "(E_c: the tool's eq. 27 on the true penetration; encoder-side E: sum of f_c(k) x "
-        "(delta(k+1) - delta(k)) on the measured penetration that the wall's force is "
-        "computed from, from the trace)\n"
+        "(E_meas: eq. 27 on the measured penetration the wall force is computed from and the "
+        "commanded force, what the device's encoders see and the paper plots; E_c: the same "
+        "integral on the TRUE handle motion, the port energy only a simulation has)\n"
     )
     print(
-        "| profile | element | passive | stable | E_c min [mJ] | eps [mJ] | E_c end [mJ] "
-        "| encoder-side E min / end [mJ] | F_max [N] | end |"
+        "| profile | element | passive, measured | passive, port | stable "
+        "| E_meas min / end [mJ] | eps_meas [mJ] | E_c min / end [mJ] | eps [mJ] | F_max [N] "
+        "| end |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     label = {"none": "none", "damping": "b_e = 5 Ns/m", "mass": "m_d = 0.14 kg"}
     for (plant, el), r in res.items():
         if r is None:
-            print(f"| {plant} | {label[el]} | failed | | | | | | |")
+            print(f"| {plant} | {label[el]} | failed | | | | | | | | |")
             continue
+        cut = r.get("safety_cut")
         end = (f"diverged at t = {r['sim_time_s']:.3f} s ({r['diverge_reason']})"
                if r["diverged"] else r["stability"])  # fmt: skip
+        if cut:
+            end = f"safety cut at t = {cut['t']:.3f} s ({cut['reason']})"
         print(
-            f"| {plant} | {label[el]} | {_f(r['passive'])} | {_f(r['stable'])} "
-            f"| {1e3 * r['E_c_min']:.2f} | {1e3 * r['eps']:.2f} | {1e3 * r['E_c_end']:.1f} "
-            f"| {1e3 * r['E_meas'][0]:.1f} / {1e3 * r['E_meas'][1]:.1f} "
-            f"| {r['f_max']:.1f} | {end} |"
+            f"| {plant} | {label[el]} | {_f(r['passive_measured'])} | {_f(r['passive'])} "
+            f"| {_f(r['stable'])} | {1e3 * r['E_meas_min']:.1f} / {1e3 * r['E_meas_end']:.1f} "
+            f"| {1e3 * r['eps_meas']:.2f} | {1e3 * r['E_c_min']:.2f} / {1e3 * r['E_c_end']:.1f} "
+            f"| {1e3 * r['eps']:.2f} | {r['f_max']:.1f} | {end} |"
         )
     div = {k: r for k, r in res.items() if r and r.get("growth", {}).get("first_contact")}
     if div:
         print(
-            "\n### Diverged runs: what grows first (ms after first contact; a channel 'grows' "
+            "\n### Unstable runs: what grows first (ms after first contact; a channel 'grows' "
             "when its 10 ms peak-to-peak exceeds 10x its value over the first 10 ms of "
             "contact)\n"
         )
@@ -120,12 +121,13 @@ def fig4bc(work: Path, reuse: bool) -> dict:
                 k0 = min(mh, key=mh.get)
                 print(
                     f"|  | (first NAL estimate to grow: {k0} at {1e3 * mh[k0]:.0f} ms; "
-                    f"run ends {1e3 * (g['end'] - g['first_contact']):.0f} ms after contact) | | |"
+                    f"rendered until {1e3 * (g['end'] - g['first_contact']):.0f} ms after "
+                    "contact) | | |"
                 )
     return res
 
 
-# --- why able diverges: each non-ideality removed from able alone (a diagnosis, not a tuning) ---
+# --- why able goes unstable: each non-ideality removed from able alone (a diagnosis) ---
 
 REMOVALS = (
     ("(able as is)", []),
@@ -150,6 +152,8 @@ def ablation(work: Path, reuse: bool) -> dict:
             tag = "_".join(kv.replace("=", "") for kv in sets) or "able"
             res[(el, name)] = _cmd(args, work / f"ablate_{el}_{ke}_{tag}.json", reuse)
     print("\n### Able with one non-ideality removed (diagnosis only; not a profile)\n")
+    print("(passive: on the measured energy / on the port energy; active: the measured energy "
+          "went below -eps_meas; cut: the safety layer cut the drives)\n")
     print("| removed | none, 2500 N/m | b_e = 5 Ns/m, 500 N/m |")
     print("| --- | --- | --- |")
 
@@ -158,9 +162,14 @@ def ablation(work: Path, reuse: bool) -> dict:
             return "failed"
         if r["diverged"]:
             return f"diverges at {r['sim_time_s']:.2f} s"
+        cut = r.get("safety_cut")
+        if cut:
+            active = "active, " if not r["passive_measured"] else ""
+            return f"{active}cut at {cut['t']:.2f} s"
         return (
-            f"passive {_f(r['passive'])}, stable {_f(r['stable'])} "
-            f"(E_c min {1e3 * r['E_c_min']:.2f} mJ, eps {1e3 * r['eps']:.2f} mJ)"
+            f"passive {_f(r['passive_measured'])} / {_f(r['passive'])}, stable "
+            f"{_f(r['stable'])} (E_meas min {1e3 * r['E_meas_min']:.2f} mJ, eps_meas "
+            f"{1e3 * r['eps_meas']:.2f} mJ)"
         )
 
     for name, _ in REMOVALS:
@@ -239,7 +248,10 @@ def table1(work: Path, reuse: bool) -> dict:
 # --- Fig. 4a and TDPA -----------------------------------------------------------------------
 
 
-def _zwidth(work: Path, reuse: bool, plant: str, element: str, no_cache: bool) -> dict | None:
+def _zwidth(
+    work: Path, reuse: bool, plant: str, element: str, no_cache: bool, energy: str = "port"
+) -> dict | None:
+    tag = f"zw_{plant}_{element}" + ("" if energy == "port" else f"_{energy}")
     args = [
         "zwidth",
         "--element",
@@ -250,28 +262,42 @@ def _zwidth(work: Path, reuse: bool, plant: str, element: str, no_cache: bool) -
         "2",
         "--plant",
         plant,
+        "--energy",
+        energy,
         "--out",
-        str(work / f"zw_{plant}_{element}"),
+        str(work / tag),
         "--json",
     ]
     if no_cache:
         args.insert(-1, "--no-cache")
-    return _cmd(args, work / f"zw_{plant}_{element}.json", reuse)
+    return _cmd(args, work / f"{tag}.json", reuse)
 
 
 def fig4a(work: Path, reuse: bool, no_cache: bool) -> dict:
     res = {(p, e): _zwidth(work, reuse, p, e, no_cache)
            for p in PROFILES for e in ("damping", "mass")}  # fmt: skip
+    meas = {(p, e): _zwidth(work, reuse, p, e, no_cache, "measured")
+            for p in PROFILES for e in ("damping", "mass")}  # fmt: skip
     print("\n### Fig. 4a: k_max [N/m] per element value (paper grid, t_f = 5 s)\n")
+    print(
+        "(passive: the passivity boundary on the measured energy E_meas / on the port energy "
+        "E_c; a trial that ends in a safety cut is neither passive nor stable)\n"
+    )
     for el, param, unit in (("damping", "b_e", "Ns/m"), ("mass", "m_d", "kg")):
-        print(f"\n| {param} [{unit}] | ideal passive | ideal stable | able passive | able stable |")
+        print(
+            f"\n| {param} [{unit}] | ideal passive, measured / port | ideal stable "
+            "| able passive, measured / port | able stable |"
+        )
         print("| --- | --- | --- | --- | --- |")
         pts = {p: {q["value"]: q for q in (res[(p, el)] or {}).get("points", [])} for p in PROFILES}
+        mpts = {p: {q["value"]: q for q in (meas[(p, el)] or {}).get("points", [])}
+                for p in PROFILES}  # fmt: skip
         for v in sorted(set().union(*(pts[p].keys() for p in PROFILES))):
             cells = []
             for p in PROFILES:
-                q = pts[p].get(v)
-                cells += [_k(q["k_max"]), _k(q["k_max_stable"])] if q else ["-", "-"]
+                q, m = pts[p].get(v), mpts[p].get(v)
+                both = f"{_k(m['k_max']) if m else '-'} / {_k(q['k_max']) if q else '-'}"
+                cells += [both, _k(q["k_max_stable"]) if q else "-"]
             print(f"| {v:g} | " + " | ".join(cells) + " |")
         print(
             "\n| profile | critical value (k_max = 0 from) "
@@ -419,7 +445,8 @@ def spot(work: Path, reuse: bool) -> dict:
         res[name] = _cmd(["run", "--scenario", "wall", "--tf", "5", *args, *extra, "--json"],
                          work / f"spot_{i}.json", reuse)  # fmt: skip
     print("\n### Spot checks (hule-viz run --scenario wall --tf 5 ...)\n")
-    print("| run | passive | stable | verdict | E_c min [mJ] | F_max [N] |")
+    print("| run | passive, measured / port | stable | verdict | E_meas / E_c min [mJ] "
+          "| F_max [N] |")
     print("| --- | --- | --- | --- | --- | --- |")
     for name, r in res.items():
         if r is None:
@@ -427,8 +454,9 @@ def spot(work: Path, reuse: bool) -> dict:
             continue
         how = f"diverged at {r['sim_time_s']:.2f} s" if r["diverged"] else r["stability"]
         print(
-            f"| {name} | {_f(r['passive'])} | {_f(r['stable'])} | {how} "
-            f"| {1e3 * r['E_c_min']:.2f} | {r['f_max']:.1f} |"
+            f"| {name} | {_f(r['passive_measured'])} / {_f(r['passive'])} | {_f(r['stable'])} "
+            f"| {how} | {1e3 * r['E_meas_min']:.2f} / {1e3 * r['E_c_min']:.2f} "
+            f"| {r['f_max']:.1f} |"
         )
     tr = work / "trace_able_tdpa.csv"
     if tr.exists():

@@ -15,9 +15,11 @@ and ``passive_by_value``).
 configuration parameter (``model`` too: the 1-DoF paddle of docs/theory.md#closed-forms), and
 ``push`` [N] presses the device into the wall with a constant force (the paddle has no hand).
 
-What a run shows (:func:`run_lesson`): the summary's ``passive``, ``stable``, ``diverged``,
-``E_c_min`` [J], ``f_max`` [N], ``contact_entries``, and, for the VDC controller, from its trace
-channels (:mod:`hule_viz.control.telemetry`): ``vpf_max`` [W] (largest |vpf_i| in contact),
+What a run shows (:func:`run_lesson`): the summary's ``passive``, ``passive_measured``,
+``stable``, ``diverged``, ``safety_cut`` (whether the drives were cut), ``E_c_min``, ``E_c_end``,
+``E_meas_min``, ``E_meas_end`` [J], ``f_max`` [N], ``contact_entries``, and, for the VDC
+controller, from its trace channels (:mod:`hule_viz.control.telemetry`): ``vpf_max`` [W]
+(largest |vpf_i| in contact),
 ``vpf_peak_link`` (the link whose flow is largest on average in contact), ``m_hat_moved`` [kg]
 (largest change of a link-mass estimate), ``imp_res_mean`` [N] (eq. 20 residual in contact);
 with a hand target, ``K_felt`` [N/m]: the handle force along the pull over the handle's
@@ -215,8 +217,12 @@ def _run(
     summary = session.summary()
     shows: dict[str, Any] = {
         k: summary[k]
-        for k in ("passive", "stable", "diverged", "E_c_min", "f_max", "contact_entries")
-    }
+        for k in (
+            "passive", "passive_measured", "stable", "diverged", "E_c_min", "E_c_end",
+            "E_meas_min", "E_meas_end", "f_max", "contact_entries",
+        )
+    }  # fmt: skip
+    shows["safety_cut"] = summary["safety_cut"] is not None
     tr = session.trace
     contact = tr["f_c"][: len(rows)] > 0.0 if len(tr) else np.zeros(0, dtype=bool)
     if "vpf_1" in names and len(rows):

@@ -143,7 +143,8 @@ class Session:
             capacity=16384,
             max_rows=240_000 if live else 0,
         )  # fmt: skip
-        ch = self.trace.channels
+        ch = self._at = self.trace.channels
+        """The row's slice of each channel by name (the scalars first, in this order)."""
         self._cols = (ch["f_c"].start, ch["tau"].start, ch["q"].start)
         """Trace columns the safety layer reads: commanded force, applied torques, encoders."""
         pc = self.cfg.plant
@@ -265,22 +266,22 @@ class Session:
         self._x_d = ref.x
         tr = self.trace
         row = tr.row
-        row[:10] = (
+        c = self._at
+        row[: c["x"].start] = (
             s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_meas,
             env.delta, wall.delta_true, env.v, env.a, env.f_damp,
         )  # fmt: skip
-        row[10:13] = x_true
-        row[13:16] = ref.x
-        row[16:19] = orientation_error(ref.R, plant.ee_rotation_view())
-        row[19:22] = s.f_h[:3]
-        n = self._n
-        row[22 : 22 + n] = plant.tau_applied
-        row[22 + n : 22 + 2 * n] = s.q
-        row[22 + 2 * n] = 1.0 if cut else 0.0
+        row[c["x"]] = x_true
+        row[c["x_d"]] = ref.x
+        row[c["e_o"]] = orientation_error(ref.R, plant.ee_rotation_view())
+        row[c["f_h"]] = s.f_h[:3]
+        row[c["tau"]] = plant.tau_applied
+        row[c["q"]] = s.q
+        row[c["cut"]] = 1.0 if cut else 0.0
         if self._channels.columns:
             if self._channels.controller is not self.controller:  # switched live
                 self._channels = ChannelWriter(self._channels.columns, self.controller)
-            self._channels.write(row[23 + 2 * n :])
+            self._channels.write(row[c["cut"].stop :])
         tr.commit()
         E_meas = wall.E_meas
         if E_meas < self.E_meas_min:

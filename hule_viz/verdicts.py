@@ -30,7 +30,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["judge", "light", "session_status", "stability_verdict", "summarize"]
+__all__ = [
+    "dynamic_status",
+    "judge",
+    "light",
+    "session_status",
+    "stability_verdict",
+    "summarize",
+]
 
 
 def _rms(x: np.ndarray) -> float:
@@ -65,18 +72,24 @@ def stability_verdict(
     return True, "contact settled"
 
 
-def _eps(session: Any, delta: np.ndarray) -> float:
-    """max(eps_min, eps_fraction x max 0.5 k_e delta^2 over the rows in contact) [J]."""
-    env = session.cfg.env
+def _spring_peak(session: Any, delta: np.ndarray) -> float:
+    """max 0.5 k_e delta^2 over the rows in contact [J] (the wall's ``E_spring_peak``)."""
     peak = float(delta.max()) if delta.size else 0.0
     peak = peak if peak > 0.0 and session.wall.enabled else 0.0
-    return max(env.eps_min, env.eps_fraction * 0.5 * env.k_e * peak * peak)
+    return 0.5 * session.cfg.env.k_e * peak * peak
+
+
+def _eps(session: Any, delta: np.ndarray) -> float:
+    """max(eps_min, eps_fraction x :func:`_spring_peak`) [J]."""
+    env = session.cfg.env
+    return max(env.eps_min, env.eps_fraction * _spring_peak(session, delta))
 
 
 def judge(session: Any) -> dict[str, Any]:
     """The verdicts of a :class:`hule_viz.session.Session` without the tracking figures: the
     keys of :func:`summarize` a Z-width trial reads (``passive``, ``passive_measured``,
-    ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps``, ``E_meas_min`` / ``E_meas_end`` /
+    ``stable``, ``E_c_min`` / ``E_c_end`` / ``eps`` / ``E_spring_peak``, ``E_meas_min`` /
+    ``E_meas_end`` /
     ``eps_meas`` [J], ``f_max`` [N], ``diverged``, ``diverge_reason``, ``safety_cut``,
     ``stability``, ``contact_entries``), in a fifth of its time (the tracking RMS reads every
     row of five trace columns; ``benchmarks/trial_overhead.py``)."""
@@ -95,10 +108,12 @@ def judge(session: Any) -> dict[str, Any]:
         stable, why = False, f"bounced: {entries} wall entries in one lap"
     if cut is None:
         E_min, E_end, eps, f_max = wall.E_min, wall.E_c, wall.eps, wall.f_max
+        E_peak = wall.E_spring_peak
     else:  # what the wall rendered: the rows up to the cut
         E = tr["E_c"][:rows]
         E_min = min(0.0, float(E.min())) if rows else 0.0
         E_end = float(E[-1]) if rows else 0.0
+        E_peak = _spring_peak(session, delta_true)
         eps = _eps(session, delta_true)
         f_max = float(tr["f_c"][:rows].max()) if rows else 0.0
         stable, why = False, f"safety cut at t = {cut['t']:.3f} s: {cut['reason']}"
@@ -114,6 +129,7 @@ def judge(session: Any) -> dict[str, Any]:
         "E_c_min": float(E_min),
         "E_c_end": float(E_end),
         "eps": float(eps),
+        "E_spring_peak": float(E_peak),
         "E_meas_min": Em_min,
         "E_meas_end": float(E_meas[-1]) if rows else 0.0,
         "eps_meas": float(eps_meas),
@@ -210,32 +226,30 @@ def light(
                     f"-{1e3 * eps_meas:.2f} mJ"}  # fmt: skip
 
 
-def session_status(session: Any) -> dict[str, Any]:
-    """The one status dict of a session (the live runtime adds its clock and timing keys).
-
-    Keys: ``t`` and ``t_end`` [s], ``diverged``, ``reason``, ``passive`` (min E_c >= -eps so
-    far, eq. 27), ``passive_measured`` (min E_meas >= -eps_meas), ``safety_cut`` (None or
-    ``{"t", "reason"}``), ``light`` (:func:`light`), ``in_contact``, ``E_c``, ``E_min``,
-    ``eps``, ``E_meas``, ``E_meas_min``, ``eps_meas`` [J], ``f_c`` [N], ``trace_rows``,
-    ``wall_time_s`` [s], ``model``, ``scenario``, ``controller``, ``params`` (live parameters).
-    """
+def dynamic_status(session: Any) -> dict[str, Any]:
+    """The keys of :func:`session_status` that change from step to step (the live loop
+    publishes them at its display rate beside its cached static part)."""
     w = session.wall
     env = session.cfg.env
     peak = session.delta_meas_peak
     eps_meas = max(env.eps_min, env.eps_fraction * 0.5 * env.k_e * peak * peak)
     E_meas_min = float(session.E_meas_min)
     cut = session.safety_cut
+    diverged = bool(session.diverged)
     return {
         "t": float(session.plant.time),
-        "t_end": float(session.t_end),
-        "diverged": bool(session.diverged),
+        "diverged": diverged,
         "reason": session.reason,
-        "passive": bool(w.passive) and not session.diverged,
-        "passive_measured": E_meas_min >= -eps_meas and not session.diverged,
+        "passive": bool(w.passive) and not diverged,
+        "passive_measured": E_meas_min >= -eps_meas and not diverged,
         "safety_cut": None if cut is None else dict(cut),
         "light": light(
-            diverged=bool(session.diverged), reason=session.reason, safety_cut=cut,
-            E_meas_min=E_meas_min, eps_meas=eps_meas, in_contact=bool(session.in_contact),
+            diverged=diverged,
+            reason=session.reason,
+            safety_cut=cut,
+            E_meas_min=E_meas_min,
+            eps_meas=eps_meas,
+            in_contact=bool(session.in_contact),
         ),
         "in_contact": bool(session.in_contact),
         "E_c": float(w.E_c),
@@ -247,6 +261,21 @@ def session_status(session: Any) -> dict[str, Any]:
         "f_c": float(session.f_c),
         "trace_rows": len(session.trace),
         "wall_time_s": float(session.wall_time),
+    }
+
+
+def session_status(session: Any) -> dict[str, Any]:
+    """The one status dict of a session (the live runtime adds its clock and timing keys).
+
+    Keys: ``t`` and ``t_end`` [s], ``diverged``, ``reason``, ``passive`` (min E_c >= -eps so
+    far, eq. 27), ``passive_measured`` (min E_meas >= -eps_meas), ``safety_cut`` (None or
+    ``{"t", "reason"}``), ``light`` (:func:`light`), ``in_contact``, ``E_c``, ``E_min``,
+    ``eps``, ``E_meas``, ``E_meas_min``, ``eps_meas`` [J], ``f_c`` [N], ``trace_rows``,
+    ``wall_time_s`` [s], ``model``, ``scenario``, ``controller``, ``params`` (live parameters).
+    """
+    return {
+        **dynamic_status(session),
+        "t_end": float(session.t_end),
         "model": session.cfg.model,
         "scenario": session.cfg.scenario,
         "controller": session.cfg.controller,

@@ -33,11 +33,13 @@ from hule_viz.control import Kinematics
 from hule_viz.model import load_model
 from hule_viz.plant_config import make_plant_config
 from hule_viz.session import Session
+from hule_viz.verdicts import judge
 
 SETTINGS = ZwidthSettings(t_f=2.0).resolved()
 
 # (element, value, k_e [N/m], extra): a sub-grid over the four elements, passive and not,
-# plus a trial whose adaptation overflows (exact NAL branch, then divergence) and one that
+# plus a trial whose adaptation overflows (exact NAL branch, skipped steps, then a safety
+# cut) and one that
 # trips the speed bound (the plant's divergence check)
 GRID: list[tuple[str, float, float, dict[str, float]]] = [
     ("none", 0.0, 1500.0, {}),
@@ -54,6 +56,7 @@ GRID: list[tuple[str, float, float, dict[str, float]]] = [
 def _branch(base: Session, spec: tuple[str, float, float, dict[str, float]]) -> Session:
     el, val, k_e, extra = spec
     s = copy.deepcopy(base, share_robot(base))
+    s.stop_on_cut = True  # a trial ends at its safety cut, as run_sessions makes it
     if el == "none":
         s.set_params(k_e=k_e, element="none")
     else:
@@ -75,10 +78,11 @@ def _run_serial(s: Session) -> None:
 def _result(s: Session, el: str, val: float, k_e: float) -> TrialResult:
     """run_trial's TrialResult from a session that has run (timings zeroed)."""
     r = s.summary()
+    peak = judge(s)["E_spring_peak"]  # the rows up to a safety cut, as the trial judges them
     return TrialResult(
         element=el, value=float(val), k_e=float(k_e), passive=bool(r["passive"]),
         stable=bool(r["stable"]), E_c_min=float(r["E_c_min"]),
-        E_spring_peak=float(s.wall.E_spring_peak), eps=float(r["eps"]),
+        E_spring_peak=float(peak), eps=float(r["eps"]),
         diverged=bool(r["diverged"]), reason=str(r["diverge_reason"] or r["stability"]),
         wall_time_s=0.0, extra={"f_max": float(r["f_max"])},
     )  # fmt: skip
@@ -133,6 +137,12 @@ def test_grid_batched_equals_serial_bit_for_bit(grid_runs) -> None:
         assert A.shape == B.shape, spec
         assert np.array_equal(A, B, equal_nan=True), spec  # E_c and every other column
         assert (a.diverged, a.reason) == (b.diverged, b.reason), spec
+        assert (a.safety_cut, a.cut_row) == (b.safety_cut, b.cut_row), spec
+        assert judge(a) == judge(b), spec
+        if a.safety_cut is not None:
+            # the batch finds a cut on the trial's rows afterwards: its rows end at the cut as
+            # the serial trial's do, its end state is not the serial one (it ran on)
+            continue
         for name in ("E_c", "E_min", "E_meas", "E_spring_peak", "f_max", "delta_max"):
             assert getattr(a.wall, name) == getattr(b.wall, name), (spec, name)
         assert np.array_equal(a.plant.d.qpos, b.plant.d.qpos), spec
@@ -145,9 +155,10 @@ def test_grid_verdicts_equal_and_cover_the_paths(grid_runs) -> None:
     ra = [_result(s, g[0], g[1], g[2]) for s, g in zip(serial, GRID, strict=True)]
     rb = [_result(s, g[0], g[1], g[2]) for s, g in zip(batched, GRID, strict=True)]
     assert [r.to_dict() for r in ra] == [r.to_dict() for r in rb]
-    # the grid exercises both verdicts both ways and the two divergence paths
+    # the grid exercises both verdicts both ways, a safety cut and the divergence path
     assert {r.passive for r in rb[:6]} == {True, False}
-    assert "natural adaptation" in rb[6].reason and rb[6].diverged
+    assert batched[6].controller.rb.clipped > 0  # the adaptation's skipped steps
+    assert "safety cut" in rb[6].reason and not rb[6].diverged and not rb[6].stable
     assert "joint speed" in rb[7].reason and rb[7].diverged
 
 

@@ -49,7 +49,7 @@ def _table() -> list[tuple[dict[str, object], float, str, str]]:
 
 def _verdict(cell: str) -> str:
     words = cell.strip().lower()
-    for v in ("diverges", "passive"):
+    for v in ("active, cut", "cut", "passive"):
         if words.startswith(v):
             return v
     raise AssertionError(f"unknown verdict {cell!r} in docs/device.md")
@@ -64,14 +64,16 @@ def _run(profile: str, wall: dict[str, object], k_e: float) -> str:
     )
     s = build_session(cfg)
     out = s.run()
-    if out["diverged"]:
-        return "diverges"
-    return "passive" if out["passive"] else "not passive"
+    assert not out["diverged"], out["diverge_reason"]
+    if out["safety_cut"] is not None:
+        return "cut" if out["passive_measured"] else "active, cut"
+    ok = out["passive_measured"] and out["passive"] and out["stable"]
+    return "passive" if ok else "not passive"
 
 
 def test_the_table_was_read() -> None:
     assert len(CELLS) >= 12
-    assert {c[3] for c in CELLS} == {"passive", "diverges"}
+    assert {c[3] for c in CELLS} == {"passive", "cut", "active, cut"}
 
 
 @pytest.mark.parametrize(

@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hule_viz import lessons
@@ -132,3 +133,17 @@ def test_cli_lists_and_checks(capsys: pytest.CaptureFixture[str]) -> None:
     assert _cli(["lessons", "--check", "colgate_bound"]) == 0
     out = capsys.readouterr().out
     assert "run: holds" in out and "then: holds" in out
+
+
+def test_where_energy_is_measured_the_motors_swing_more_than_the_links() -> None:
+    """The lesson's answer: in the contact oscillation before the cut the measured penetration
+    (motor-side encoders) swings more than the true one (the handle)."""
+    s = lessons.lesson_session("where_energy_is_measured")
+    s.run()
+    assert s.safety_cut is not None
+    tr = s.trace
+    t = tr["t"][: s.cut_row]
+    last = t >= t[-1] - 0.03
+    measured = np.ptp(tr["delta"][: s.cut_row][last])
+    true = np.ptp(tr["delta_true"][: s.cut_row][last])
+    assert measured > 1.5 * true, (measured, true)

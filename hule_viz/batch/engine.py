@@ -110,13 +110,16 @@ def run_sessions(
 
     Returns:
         One :class:`BatchOutcome` per session, in order. The sessions themselves carry the
-        results (trace, wall energy, ``diverged``/``reason``), as after ``run()``. A
+        results (trace, wall energy, ``diverged``/``reason``, ``safety_cut``), as after
+        ``run()`` with ``stop_on_cut`` (which this sets on every session). A
         ValueError or ArithmeticError from a controller outside ``Session.step``'s own
         handling ends that session as diverged, reason "controller error: ...", as the
         Z-width trial records it.
     """
     out: list[BatchOutcome | None] = [None] * len(sessions)
     groups: dict[tuple[Any, ...], list[int]] = {}
+    for s in sessions:  # trials: each ends at its safety cut (:func:`safety_after`)
+        s.stop_on_cut = True
     for i, s in enumerate(sessions):
         why = unsupported_reason(s)
         if not why:

@@ -3,7 +3,7 @@
 Split from :mod:`hule_viz.control._kernels` (which re-exports the public kernels here): the
 Cholesky solve of eq. 18's J J^T, the minimum-norm correction, the rotation logarithm used for
 the orientation error of eq. 23, and the natural adaptation law's Taylor step and factor map
-(Lemma 1). Same arithmetic as before the split, operation for operation.
+(Lemma 1).
 
 A kernel ``f`` that returns arrays has a twin ``f_into`` that writes them into arrays the
 caller hands in (``f`` allocates them and calls it): the compiled period of a batch

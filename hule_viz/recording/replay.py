@@ -79,6 +79,10 @@ def rebuild_session(rec: Recording) -> Session:
         raise RecordingError(f"{rec.path}: cannot rebuild its session here: {exc}") from exc
 
 
+RENAMED: dict[str, str] = {"E_hat": "E_meas"}
+"""Trace columns renamed since a recording was made: old name -> name in this version."""
+
+
 def recorded_columns(columns: list[str], rec: Recording) -> np.ndarray | None:
     """Indices of the recording's columns in this version's trace row (None: the same columns).
 
@@ -86,18 +90,22 @@ def recorded_columns(columns: list[str], rec: Recording) -> np.ndarray | None:
     channels added since (e.g. the controller's, appended at the end of the row) are computed
     but neither hashed nor compared.
 
+    A column under its older name (:data:`RENAMED`: ``E_hat`` is now ``E_meas``, the same
+    quantity) is compared with the column of its new name.
+
     Raises:
         RecordingError: the recording has a column this version does not compute.
     """
     if columns == rec.columns:
         return None
-    missing = [c for c in rec.columns if c not in columns]
+    wanted = [RENAMED.get(c, c) for c in rec.columns]
+    missing = [c for c in wanted if c not in columns]
     if missing:
         raise RecordingError(
             f"{rec.path}: the trace columns of this version differ (no {', '.join(missing[:5])})"
         )
     index = {c: i for i, c in enumerate(columns)}
-    return np.array([index[c] for c in rec.columns], dtype=np.intp)
+    return np.array([index[c] for c in wanted], dtype=np.intp)
 
 
 def replay(

@@ -224,7 +224,7 @@ class Plant:
         """Joint limits as MuJoCo constraints only where they can act (exact, ~25 % faster).
 
         MuJoCo's limit constraint is active only once a joint reaches its range (margin 0), but
-        the constraint pipeline costs ~1 us per physics step even with nothing active. At the
+        the constraint pipeline runs at every physics step even with nothing active. At the
         start of each period (:meth:`advance`, so edits of the state from outside count too)
         the limits are switched off if every limited joint is farther than 3 v_max T from its
         range, else on. A joint starts the period at most v_max fast (the speed bound that
@@ -237,8 +237,7 @@ class Plant:
         Where the limits are the model's only constraints (no friction loss, no equality, no
         tendon constraint, no geom to touch: both profiles, friction being LuGre), the guard
         switches MuJoCo's whole constraint stage instead of the limits alone: with no row either
-        way the step is the same to the bit, and skipping the empty stage saves about 0.07 us
-        per ``mj_step``.
+        way the step is the same to the bit, and the empty stage is skipped.
         """
         m = self.m
         lim = np.flatnonzero(m.jnt_limited.astype(bool) & (m.jnt_margin <= 0.0))

@@ -96,6 +96,21 @@ class SessionInfo(BaseModel):
     E_c: float | str = Field(description="wall energy E_c (eq. 27) [J]")
     E_min: float | str = Field(description="lowest E_c so far [J]")
     eps: float | str = Field(description="passivity tolerance [J]")
+    passive_measured: bool | None = Field(
+        None, description="min E_meas >= -eps_meas so far (the measured energy, eq. 27)"
+    )
+    E_meas: float | str | None = Field(
+        None, description="measured wall energy E_meas: eq. 27 on the encoders' penetration [J]"
+    )
+    E_meas_min: float | str | None = Field(None, description="lowest E_meas so far [J]")
+    eps_meas: float | str | None = Field(None, description="E_meas's passivity tolerance [J]")
+    safety_cut: dict[str, Any] | None = Field(
+        None, description='the safety layer\'s latched cut: {"t" [s], "reason"} (null: none)'
+    )
+    light: dict[str, str] | None = Field(
+        None, description='the page\'s light: {"state": passive|active|cut|diverged, "energy", '
+        '"text"}',
+    )
     f_c: float | str = Field(description="contact force [N]")
     busy: bool = Field(description="a run or another operation holds the session")
     trace_rows: int | None = Field(None, description="trace rows kept")
