@@ -57,7 +57,7 @@ def test_host_decoder_survives_garbage_and_resyncs() -> None:
 
 
 def test_firmware_receiver_survives_garbage() -> None:
-    dev = LockstepDevice()
+    dev = LockstepDevice(ramp_ticks=1)  # no ramp: each frame's force shows at once
     dev.open()
     rng = random.Random(2)
     dev.write(fr.encode_frame(fr.T_ARM, 1, 0))

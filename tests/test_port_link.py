@@ -70,14 +70,15 @@ def test_watchdog_cuts_within_3_ms_in_device_time() -> None:
     with SimulatedDevice(transport="pty") as sim:
         dev = connect(sim.url)
         try:
-            run_for(dev, 0.15, 0.05)  # below the contact force: a cut, not a fault
+            states = run_for(dev, 0.15, 0.05)  # below the contact force: a cut, not a fault
             last = dev.seq
-            states = run_for(dev, 0.05, None)
+            states += run_for(dev, 0.05, None)
         finally:
             dev.close()
     took = [s for s in states if s.echo_seq == last]
     assert took, "the last frame never reached the device"
     t_in = took[0].t_device  # the tick that took in the last frame
+    assert took[0].rx_age_s == 0.0 and not took[0].cut
     cuts = [s for s in took if s.cut]
     assert cuts and cuts[0].force == 0.0
     assert cuts[0].t_device - t_in <= 3e-3 + 1e-9

@@ -58,11 +58,14 @@ def test_watchdog_cuts_within_3_ms_of_the_last_frame() -> None:
     sim.step()
     st = dev.read()
     assert st is not None and st.cut and st.fault == 0
-    # frames again: force again (no fault latched below the contact force)
-    for _ in range(3):
+    # frames again: force again (no fault latched below the contact force), ramped
+    got = []
+    for _ in range(12):
         dev.command(0.05)
         sim.step()
-    assert sim.f == pytest.approx(0.05)
+        got.append(sim.f)
+    assert 0.0 < got[1] < 0.05 and got == sorted(got)
+    assert got[-1] == pytest.approx(0.05)
 
 
 def test_disconnect_in_contact_latches_a_fault_and_rearm_clears_it() -> None:
@@ -71,8 +74,9 @@ def test_disconnect_in_contact_latches_a_fault_and_rearm_clears_it() -> None:
         dev.command(-1.0)  # in contact: 1 N
         sim.step()
     sim.link_up = False  # the cable is pulled
-    sim.step(10)
-    assert sim.f == 0.0
+    sim.step(3)
+    assert sim.f == 0.0  # cut within 3 ms
+    sim.step(30)  # still silent after fault_ms (20 ms): latched
     sim.link_up = True
     for _ in range(10):  # the link is back, the host still asks for force: still zero
         dev.command(-1.0)
@@ -81,11 +85,31 @@ def test_disconnect_in_contact_latches_a_fault_and_rearm_clears_it() -> None:
     st = dev.read()
     assert st is not None and st.fault == 1 and not st.armed
     dev.arm()
-    for _ in range(3):
+    for _ in range(12):
         sim.step()
         dev.command(-1.0)
     sim.step()
     assert sim.f == pytest.approx(-1.0)
+    st = dev.read()
+    assert st is not None and st.fault == 0 and st.armed
+
+
+def test_a_short_hiccup_in_contact_cuts_but_does_not_latch() -> None:
+    sim, dev = opened()
+    for _ in range(20):
+        dev.command(-1.0)
+        sim.step()
+    sim.link_up = False
+    sim.step(8)  # 8 ms without frames: cut, but shorter than fault_ms
+    assert sim.f == 0.0
+    sim.link_up = True
+    got = []
+    for _ in range(15):
+        dev.command(-1.0)
+        sim.step()
+        got.append(sim.f)
+    assert got[-1] == pytest.approx(-1.0)  # back, after the firmware's ramp
+    assert -1.0 < got[1] < 0.0
     st = dev.read()
     assert st is not None and st.fault == 0 and st.armed
 

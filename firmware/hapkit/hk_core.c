@@ -84,6 +84,7 @@ size_t hk_cobs_decode(const uint8_t *in, size_t n, uint8_t *out, size_t cap) {
 }
 
 size_t hk_sizeof(void) { return sizeof(hk_t); }
+size_t hk_config_sizeof(void) { return sizeof(hk_config_t); }
 
 /* ------------------------------------------------------------------ configuration */
 void hk_default_config(hk_config_t *cfg) {
@@ -98,6 +99,8 @@ void hk_default_config(hk_config_t *cfg) {
     cfg->T_us = 1000u;
     cfg->watchdog_us = 2000u;
     cfg->local_watchdog_ms = 50u;
+    cfg->fault_ms = 20u;
+    cfg->ramp_ticks = 10u;
     cfg->dof = 1u;
 }
 
@@ -140,6 +143,7 @@ static void take_frame(hk_t *hk, const uint8_t *f) {
     case HK_T_ARM:
         hk->fault = HK_FAULT_NONE;
         hk->armed = 1;
+        hk->resume = 0;
         break;
     case HK_T_HELLO:
         hk->spec_pending = 1;
@@ -284,15 +288,25 @@ float hk_tick(hk_t *hk, float x, uint8_t buttons) {
              ? (uint16_t)((uint32_t)hk->cfg.local_watchdog_ms * 1000u / hk->cfg.T_us)
              : (uint16_t)(hk->cfg.watchdog_us / hk->cfg.T_us);
     if (hk->mode != HK_MODE_IDLE && hk->rx_age_ticks >= wd) {
+        /* the link is silent: force off now; still silent fault_ms later, with the force in
+           contact when it was cut: a latched fault (a pulled cable, not a hiccup) */
         hk->flags |= HK_F_CUT;
-        if (hk->armed && (hk->f_out > hk->cfg.contact_force || -hk->f_out > hk->cfg.contact_force)) {
-            hk->fault = HK_FAULT_LINK; /* cut in contact: latched until ARM */
+        if (hk->cut_ticks == 0) hk->f_at_cut = hk->f_out < 0.0f ? -hk->f_out : hk->f_out;
+        if (hk->cut_ticks < 0xFFFFu) ++hk->cut_ticks;
+        if (hk->armed && hk->f_at_cut > hk->cfg.contact_force &&
+            (uint32_t)hk->cut_ticks * hk->cfg.T_us >= (uint32_t)hk->cfg.fault_ms * 1000u) {
+            hk->fault = HK_FAULT_LINK;
             hk->armed = 0;
         }
-    } else if (hk->mode == HK_MODE_HAND) {
-        f = hk->f_cmd;
-    } else if (hk->mode == HK_MODE_LOCAL) {
-        f = local_wall(hk);
+        hk->resume = 0;
+    } else {
+        hk->cut_ticks = 0;
+        if (hk->mode == HK_MODE_HAND) f = hk->f_cmd;
+        else if (hk->mode == HK_MODE_LOCAL) f = local_wall(hk);
+        if (hk->resume < hk->cfg.ramp_ticks) { /* back from a cut or an ARM: ramp up */
+            ++hk->resume;
+            f *= (float)hk->resume / (float)hk->cfg.ramp_ticks;
+        }
     }
     if (hk->fault != HK_FAULT_NONE || !hk->armed) f = 0.0f;
     if (f > hk->cfg.max_force || -f > hk->cfg.max_force) {

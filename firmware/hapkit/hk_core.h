@@ -58,10 +58,12 @@ typedef struct {
     float max_mass;           /* kg (varying virtual mass m_d) */
     float ws_min, ws_max;     /* workspace [m] (reported in the spec) */
     float resolution;         /* encoder step at the handle [m] */
-    float contact_force;      /* N: a watchdog cut above this latches a fault */
+    float contact_force;      /* N: a cut above this that lasts fault_ms latches a fault */
     uint16_t T_us;            /* control period [us] */
     uint16_t watchdog_us;     /* hand mode: force off after this long without a frame */
     uint16_t local_watchdog_ms; /* local mode: the wall is dropped after this long */
+    uint16_t fault_ms;        /* a cut in contact that lasts this long latches a fault */
+    uint8_t ramp_ticks;       /* after a cut or an ARM the force ramps up over this many ticks */
     uint8_t dof;
 } hk_config_t;
 
@@ -90,6 +92,9 @@ typedef struct {
     uint32_t tick;
     float x, x_prev, v, v_prev, a; /* m, m/s, m/s^2 (backward differences) */
     float f_out;             /* force held for the current period [N] */
+    float f_at_cut;          /* |force| when the watchdog cut it [N] */
+    uint16_t cut_ticks;      /* ticks the watchdog has held the force at zero */
+    uint8_t resume;          /* ticks since the force came back (ramp) */
     float E_c;               /* energy the rendered force absorbed at the handle [J] (eq. 27) */
     uint8_t buttons;
     /* transmitter */
@@ -110,6 +115,7 @@ uint16_t hk_crc16(const uint8_t *data, size_t n);
 size_t hk_cobs_encode(const uint8_t *in, size_t n, uint8_t *out);
 size_t hk_cobs_decode(const uint8_t *in, size_t n, uint8_t *out, size_t cap);
 size_t hk_sizeof(void);
+size_t hk_config_sizeof(void);
 
 #ifdef __cplusplus
 }

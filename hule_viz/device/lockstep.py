@@ -34,7 +34,8 @@ class HkConfig(ctypes.Structure):
         ("ws_min", ctypes.c_float), ("ws_max", ctypes.c_float),
         ("resolution", ctypes.c_float), ("contact_force", ctypes.c_float),
         ("T_us", ctypes.c_uint16), ("watchdog_us", ctypes.c_uint16),
-        ("local_watchdog_ms", ctypes.c_uint16), ("dof", ctypes.c_uint8),
+        ("local_watchdog_ms", ctypes.c_uint16), ("fault_ms", ctypes.c_uint16),
+        ("ramp_ticks", ctypes.c_uint8), ("dof", ctypes.c_uint8),
     ]  # fmt: skip
 
 
@@ -61,6 +62,7 @@ def library() -> ctypes.CDLL:
     lib.hk_tx.argtypes = [p, ctypes.c_char_p, sz]
     lib.hk_tx.restype = sz
     lib.hk_sizeof.restype = sz
+    lib.hk_config_sizeof.restype = sz
     lib.hk_crc16.argtypes = [ctypes.c_char_p, sz]
     lib.hk_crc16.restype = ctypes.c_uint16
     lib.paddle_default.argtypes = [ctypes.POINTER(Paddle)]
@@ -70,6 +72,8 @@ def library() -> ctypes.CDLL:
     lib.paddle_sizeof.restype = ctypes.c_int
     if lib.paddle_sizeof() != ctypes.sizeof(Paddle):
         raise RuntimeError("paddle_t layout differs from hule_viz.device.lockstep.Paddle")
+    if lib.hk_config_sizeof() != ctypes.sizeof(HkConfig):
+        raise RuntimeError("hk_config_t layout differs from hule_viz.device.lockstep.HkConfig")
     return lib
 
 

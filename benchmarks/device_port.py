@@ -1,0 +1,178 @@
+"""Figures of the device port (docs/device_port.md), on the simulated Hapkit.
+
+    python benchmarks/device_port.py                # all figures, about a minute
+    python benchmarks/device_port.py --seconds 5    # shorter live-loop runs
+    python benchmarks/device_port.py --json
+
+Prints:
+
+- the round trip [ms] p50 / p99 over a pty and over UDP loopback, and over UDP with 4 ms of
+  injected device -> host delay (``hule-viz device test``'s probe: idle frames, no force);
+- the firmware watchdog's cut time over the pty, in trials: in device time (the tick that took
+  in the last host frame to the first report with the force cut) and on the host's clock (the
+  last frame's write to the arrival of that report, which adds the link's one-way latency);
+- the stable wall stiffness against the link's delay (lock-step, exact) and the closed form
+  K < (b + B) / (T (1/2 + d)), hand mode at 0, 1, 2, 4 ms and local mode;
+- the live loop's tick lateness [ms] (median, p99, max) with the simulated device attached in
+  hand mode over a pty, and without a device, the same session and seconds. The device's step
+  runs inside the loop's thread before each control step: the call the runtime makes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import select
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hule_viz.device.linktest import link_test  # noqa: E402
+from hule_viz.device.live import DeviceLink  # noqa: E402
+from hule_viz.device.remote import connect  # noqa: E402
+from hule_viz.device.simulate import SimulatedDevice  # noqa: E402
+from hule_viz.device.stability import delay_table  # noqa: E402
+
+
+def round_trips(seconds: float) -> dict[str, Any]:
+    out = {}
+    for name, kw in (("pty", {"transport": "pty"}), ("udp", {"transport": "udp"}),
+                     ("udp_delay4ms", {"transport": "udp", "delay_ms": 4.0})):  # fmt: skip
+        with SimulatedDevice(**kw) as sim:
+            r = link_test(sim.url, duration=seconds)
+        out[name] = {k: r[k] for k in ("rtt_ms_p50", "rtt_ms_p99", "rtt_samples", "rate_hz",
+                                       "lost")}  # fmt: skip
+    return out
+
+
+def watchdog_cuts(trials: int) -> dict[str, Any]:
+    dev_ms, host_ms = [], []
+    with SimulatedDevice(transport="pty") as sim:
+        dev = connect(sim.url)
+        fd = dev.transport.fileno()
+        try:
+            for _ in range(trials):
+                seen = []
+                t_end = time.monotonic() + 0.1
+                while time.monotonic() < t_end:  # 0.05 N: below the contact force, no fault
+                    dev.command(0.05)
+                    t_sent = time.monotonic()  # the last frame's write
+                    select.select([fd], [], [], 1e-3)
+                    seen += dev.poll()
+                last = dev.seq
+                t_end = t_sent + 0.05
+                cut = None
+                while time.monotonic() < t_end and cut is None:
+                    select.select([fd], [], [], 1e-3)
+                    seen += dev.poll()
+                    cut = next((s for s in seen if s.echo_seq == last and s.cut), None)
+                took = [s for s in seen if s.echo_seq == last]  # took[0]: the take-in tick
+                if cut is not None and took and took[0].rx_age_s == 0.0:
+                    dev_ms.append(1e3 * (cut.t_device - took[0].t_device))
+                    host_ms.append(1e3 * (cut.t_host - t_sent))
+        finally:
+            dev.close()
+    d, h = np.asarray(dev_ms), np.asarray(host_ms)
+    return {
+        "trials": int(d.size), "device_ms_max": float(d.max()), "device_ms_mean": float(d.mean()),
+        "host_ms_p50": float(np.percentile(h, 50)), "host_ms_max": float(h.max()),
+    }  # fmt: skip
+
+
+def live_lateness(seconds: float, with_device: bool) -> dict[str, Any]:
+    from hule_viz.config import SessionConfig
+    from hule_viz.server.runtime.live import LiveRuntime
+    from hule_viz.session import Session
+
+    session = Session(SessionConfig())
+    sim = link = None
+    if with_device:
+        sim = SimulatedDevice(transport="pty", hand_k=100.0, hand_b=1.0, hand_amp=0.01,
+                              hand_freq=0.5).start()  # fmt: skip
+        link = DeviceLink(connect(sim.url))
+        link.attach(session)
+        step = session.step
+        perf = time.perf_counter
+
+        def stepped() -> bool:
+            link.step(session, perf())
+            return step()
+
+        session.step = stepped  # type: ignore[method-assign]
+    rt = LiveRuntime(session, realtime=True, process=False, loop_scenario=True)
+    try:
+        rt.start()
+        time.sleep(1.0)  # warm-up (compiled kernels, first publish)
+        t0 = rt.ticks
+        time.sleep(seconds)
+        late = rt.lateness(rt.ticks - t0) * 1e3
+        state = link.state() if link is not None else None
+    finally:
+        rt.stop()
+        if link is not None:
+            link.detach(session)
+        if sim is not None:
+            sim.stop()
+    out: dict[str, Any] = {
+        "ticks": int(late.size), "lateness_ms_p50": float(np.median(late)),
+        "lateness_ms_p99": float(np.percentile(late, 99)), "lateness_ms_max": float(late.max()),
+    }  # fmt: skip
+    if state is not None:
+        out["device"] = {k: state[k] for k in ("rtt_ms_p50", "rtt_ms_p99", "lost", "late_ticks",
+                                               "cuts", "fault", "phase")}  # fmt: skip
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="each live-loop run [s]")
+    ap.add_argument("--probe", type=float, default=2.0, help="each round-trip probe [s]")
+    ap.add_argument("--trials", type=int, default=20, help="watchdog trials")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    res: dict[str, Any] = {"round_trip": round_trips(args.probe)}
+    res["watchdog"] = watchdog_cuts(args.trials)
+    rows = delay_table((0, 1, 2, 4))
+    res["stable_k"] = [
+        {"mode": r.mode, "delay_ms": r.delay_ms, "d": r.d, "k_measured": r.k_measured,
+         "k_closed_form": r.k_closed_form, "ratio": r.ratio} for r in rows
+    ]  # fmt: skip
+    res["live_without_device"] = live_lateness(args.seconds, False)
+    res["live_with_device"] = live_lateness(args.seconds, True)
+    if args.json:
+        print(json.dumps(res))
+        return
+    for name, r in res["round_trip"].items():
+        print(
+            f"round trip {name:<13} p50 {r['rtt_ms_p50']:.3f} ms  p99 {r['rtt_ms_p99']:.3f} ms "
+            f"({r['rtt_samples']} echoes, {r['rate_hz']:.0f} reports/s, {r['lost']} lost)"
+        )
+    w = res["watchdog"]
+    print(
+        f"watchdog cut ({w['trials']} trials): device time max {w['device_ms_max']:.3f} ms "
+        f"(mean {w['device_ms_mean']:.3f}); host clock p50 {w['host_ms_p50']:.3f} ms, "
+        f"max {w['host_ms_max']:.3f} ms"
+    )
+    for r in res["stable_k"]:
+        print(
+            f"stable k_e {r['mode']:<5} link delay {r['delay_ms']:.0f} ms (d = {r['d']}): "
+            f"{r['k_measured']:7.1f} N/m, closed form {r['k_closed_form']:7.1f} N/m "
+            f"(ratio {r['ratio']:.3f})"
+        )
+    for name in ("live_without_device", "live_with_device"):
+        r = res[name]
+        print(
+            f"{name:<20} lateness p50 {r['lateness_ms_p50']:.3f} ms  p99 "
+            f"{r['lateness_ms_p99']:.3f} ms  max {r['lateness_ms_max']:.3f} ms "
+            f"({r['ticks']} ticks)" + (f"  device {r['device']}" if "device" in r else "")
+        )
+
+
+if __name__ == "__main__":
+    main()
