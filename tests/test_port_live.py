@@ -73,3 +73,37 @@ def test_bad_mode_and_coupling_are_refused() -> None:
         DeviceLink(dev, mode="both")
     with pytest.raises(ParamError, match="scale"):
         DeviceLink(dev, coupling=CouplingConfig(scale=0.0))
+
+
+def test_device_port_commands_over_a_pty() -> None:
+    import time
+
+    from hule_viz.device.port import TRACE_COLUMNS, DevicePort
+    from hule_viz.device.simulate import SimulatedDevice
+
+    session = make_paddle_session(500.0, 1.0)
+    port = DevicePort()
+    assert port.state() == {"connected": False, "error": None}
+    assert np.all(np.isnan(port.row()))
+    with pytest.raises(ParamError, match="device"):
+        port.apply({"action": "connect", "url": "tcp://h:1"}, session)
+    with pytest.raises(ParamError, match="action"):
+        port.apply({"action": "launch"}, session)
+    with pytest.raises(ParamError, match="device"):
+        port.apply({"action": "rearm"}, session)
+    with SimulatedDevice(transport="pty", hand_k=100.0, hand_amp=0.005, hand_freq=2.0) as sim:
+        st = port.apply({"action": "connect", "url": sim.url, "mode": "hand"}, session)
+        assert st["connected"] and st["mode"] == "hand" and st["url"] == sim.url
+        for _ in range(300):
+            port.step(session, time.monotonic())
+            session.step()
+            time.sleep(1e-3)
+        row = port.row()
+        assert row.shape == (len(TRACE_COLUMNS),) and np.all(np.isfinite(row))
+        assert port.apply({"action": "mode", "mode": "local"}, session)["mode"] == "local"
+        assert port.apply({"action": "rearm"}, session)["fault"] is None
+        with pytest.raises(ParamError, match="mode"):
+            port.apply({"action": "mode", "mode": "x"}, session)
+        st = port.state()
+        assert st["device"] is not None and st["received"] > 100
+        assert port.apply({"action": "disconnect"}, session)["connected"] is False

@@ -43,8 +43,9 @@ class SafetyConfig:
     """Soft start: the force's gain rises linearly from 0 to 1 over this time [s]."""
     late_tick_s: float = 2e-3
     """A host tick more than this after the previous one sends zero force [s]."""
-    link_timeout_s: float = 0.02
-    """No state report for this long is a lost link [s]."""
+    link_timeout_s: float = 0.05
+    """No state report for this long is a lost link [s] (the firmware has cut the force long
+    before: this latches the host's fault)."""
     contact_force: float = 0.1
     """A lost link with the force above this [N] latches a fault."""
     tdpa: bool = False
