@@ -112,6 +112,9 @@ def test_run_record_and_replay_the_plugin(site: Path, tmp_path: Path) -> None:
     _cli(site, "record", "--controller", "jtpd", "--duration", "1", "--out", str(rec), "--json")
     replay = json.loads(_cli(site, "replay", str(rec), "--json").stdout)
     assert replay["exact"] and replay["rows"] == 1000
+    table = json.loads(_cli(site, "compare", "--controllers", "jtpd", "--json").stdout)
+    (row,) = table["rows"]
+    assert row["controller"] == "jtpd" and row["label"] == "jtpd" and not row["diverged"]
 
 
 def test_zwidth_sweeps_the_plugin_on_the_serial_path(site: Path, tmp_path: Path) -> None:
@@ -148,7 +151,8 @@ def test_api_and_page_offer_the_plugin(site: Path, tmp_path: Path) -> None:
         cfg = SessionConfig(controller="jtpd")
         rt = LiveRuntime(Session(cfg, live=True), realtime=False, start_paused=True)
         rt.start()
-        c = TestClient(create_app(rt, recordings_dir={str(tmp_path)!r}))
+        app = create_app(rt, recordings_dir={str(tmp_path)!r})
+        c = TestClient(app, base_url="http://127.0.0.1")
         out = {{"health": c.get("/api/health").json()["controllers"]}}
         r = c.post("/api/sessions", json={{"controller": "jtpd", "t_f": 0.2, "t_reg": 0.2}})
         sid = r.json()["id"]
@@ -195,9 +199,10 @@ def test_a_broken_plugin_is_an_error_naming_package_and_entry_point(broken_site:
 
 
 def test_an_unknown_controller_lists_the_valid_names(site: Path) -> None:
-    proc = _cli(site, "run", "--controller", "nosuch", ok=False)
-    assert proc.returncode == 2
-    assert "controller" in proc.stderr and "jtpd" in proc.stderr and "vdc" in proc.stderr
+    for args in (("run", "--controller", "nosuch"), ("compare", "--controllers", "vdc,nosuch")):
+        proc = _cli(site, *args, ok=False)
+        assert proc.returncode == 2
+        assert "controller" in proc.stderr and "jtpd" in proc.stderr and "vdc" in proc.stderr
 
 
 # ---------------------------------------------------------------------------- in process

@@ -8,11 +8,15 @@ controller it runs):
 - ``write_channels(out)``: fill ``out[:len(channels())]`` (a slice of the trace's scratch row)
   with this step's values, after :meth:`compute`, without allocating.
 
-The names and docs are data of this module (:func:`channel_names`, :func:`channel_doc`), so a
-page can describe a controller's channels without building it. VDC records the virtual power
-flows of Appendix B (docs/theory.md#vdc-frames-and-u-maps; Zhu, Virtual Decomposition Control,
-2010), its link-mass estimates (Lemma 1) and the eq. 20 residual; NABIC its network torque;
-MFAI its time-delay estimate; the classical impedance and render controllers have none.
+The names and docs of the built-in controllers are data of this module (:func:`channel_names`,
+:func:`channel_doc`), so a page can describe them without building one; a registered plug-in
+(:mod:`hule_viz.control.registry`) declares its channels through the same three methods and
+needs no entry here: the session records whatever ``channels()`` names.
+
+VDC records the virtual power flows of Appendix B (docs/theory.md#vdc-frames-and-u-maps;
+Zhu, Virtual Decomposition Control, 2010), its link-mass estimates (Lemma 1) and the eq. 20
+residual; NABIC its network torque; MFAI its time-delay estimate; the classical impedance and
+render controllers have none.
 
 :class:`ChannelWriter` maps a controller's channels onto a fixed column list, so a trace laid
 out at construction survives a live controller switch (columns the controller lacks read 0).
@@ -44,7 +48,8 @@ def _indexed(prefix: str, n: int) -> tuple[str, ...]:
 
 
 def channel_names(controller: str, n: int = 7) -> tuple[str, ...]:
-    """The channels of controller ``controller`` on an ``n``-joint arm, in write order."""
+    """The channels of built-in controller ``controller`` on an ``n``-joint arm, in write
+    order (``()`` for a controller without channels or not built in)."""
     if controller == "vdc":
         return (*_indexed("vpf", n), "vpf_tip", *_indexed("m_hat", n), "imp_res")
     if controller == "nabic":
