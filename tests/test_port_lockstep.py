@@ -3,6 +3,9 @@ fault latch and re-arm, local mode's wall, the echo round trip, stable stiffness
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import pytest
 
 from hule_viz.device import frames as fr
@@ -148,3 +151,11 @@ def test_stable_stiffness_follows_the_closed_form_against_delay() -> None:
     assert hand == sorted(hand, reverse=True)
     local = next(r for r in rows if r.mode == "local")
     assert local.k_measured > 5 * hand[-1]  # local mode recovers the d = 0 bound
+    # docs/device_port.md's table is this one
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "device_port.md").read_text()
+    table = re.findall(r"^\| (hand|local) +\| (\d+) +\| (\d) \| (\d+) +\| (\d+) +\|$", doc, re.M)
+    assert len(table) == len(rows)
+    for (mode, delay, d, k, k_cf), r in zip(table, rows, strict=True):
+        assert (mode, float(delay), int(d)) == (r.mode, r.delay_ms, r.d)
+        assert float(k) == pytest.approx(r.k_measured, rel=0.02)
+        assert float(k_cf) == pytest.approx(r.k_closed_form, abs=0.5)
