@@ -67,6 +67,9 @@ def test_panel_sends_device_port_commands(server: viser.ViserServer) -> None:
     assert act.sent[0] == ("device", {"action": "connect", "url": "udp://127.0.0.1:9100",
                                       "mode": "local"})  # fmt: skip
     assert act.sent[1] == ("device", {"action": "mode", "mode": "local"})
+    panel._rearm(_Event())
+    panel._disconnect(_Event())
+    assert [p["action"] for _, p in act.sent[2:]] == ["rearm", "disconnect"]
     # the same payloads are what the runtime's DevicePort takes
     port, _, session = attached_port()
     assert port.apply(act.sent[1][1], session)["mode"] == "local"

@@ -21,6 +21,7 @@ from collections import deque
 from functools import cache
 
 from hule_viz.device.build import shared_library
+from hule_viz.device.transport import LinkError
 
 __all__ = ["HkConfig", "LockstepDevice", "Paddle", "library"]
 
@@ -141,6 +142,10 @@ class LockstepDevice:
 
     def close(self) -> None:
         pass
+
+    def fileno(self) -> int:
+        """A lock-step device has no file descriptor: the host steps it instead of waiting."""
+        raise LinkError("a lock-step device has no file descriptor (step it)")
 
     def write(self, data: bytes) -> None:
         if self.link_up and not (self.drop and self._rng.random() < self.drop):

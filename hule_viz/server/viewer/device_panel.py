@@ -39,7 +39,8 @@ def device_text(block: dict[str, Any] | None) -> str:
     if d:
         lines.append(
             f"Device: x = {1e3 * d['position']:.2f} mm, force {d['force']:.3f} N, "
-            f"E_c {1e3 * d['E_c']:.2f} mJ" + (", **cut**" if d["cut"] else "")
+            f"E_c {1e3 * d['E_c']:.2f} mJ"
+            + (", **cut**" if d["cut"] else "")
             + (", in the wall" if d["contact"] else "")
         )
     if block.get("fault"):
@@ -85,8 +86,8 @@ class DevicePanel:
             b_disconnect = gui.add_button("Disconnect", icon=viser.Icon.PLUG_OFF)
             self.b_rearm = gui.add_button("Re-arm", icon=viser.Icon.REFRESH, color="red")
         b_connect.on_click(self._connect)
-        b_disconnect.on_click(lambda e: self.act.submit(e, "device", action="disconnect"))
-        self.b_rearm.on_click(lambda e: self.act.submit(e, "device", action="rearm"))
+        b_disconnect.on_click(self._disconnect)
+        self.b_rearm.on_click(self._rearm)
         self.mode.on_update(self._on_mode)
         self.marker = server.scene.add_icosphere(
             MARKER, radius=0.012, color=(40, 160, 220), visible=False
@@ -98,6 +99,12 @@ class DevicePanel:
             event, "device", controls=("device",), action="connect",
             url=str(self.url.value).strip(), mode=str(self.mode.value),
         )  # fmt: skip
+
+    def _disconnect(self, event: Any) -> None:
+        self.act.submit(event, "device", action="disconnect")
+
+    def _rearm(self, event: Any) -> None:
+        self.act.submit(event, "device", action="rearm")
 
     def _on_mode(self, event: Any) -> None:
         if event.client_id is None:
@@ -115,4 +122,4 @@ class DevicePanel:
         marker = (block or {}).get("marker")
         self.marker.visible = bool(marker)
         if marker:
-            self.marker.position = tuple(float(v) for v in marker)
+            self.marker.position = (float(marker[0]), float(marker[1]), float(marker[2]))
