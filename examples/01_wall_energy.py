@@ -28,9 +28,10 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from hule_viz.config import SessionConfig
+from hule_viz.params import Element
 from hule_viz.session import Session
 
-ELEMENTS = {  # label -> (element, b_e [Ns/m], m_d [kg])
+ELEMENTS: dict[str, tuple[Element, float, float]] = {  # label -> (element, b_e [Ns/m], m_d [kg])
     "none": ("none", 0.0, 0.0),
     "b_e = 5 Ns/m": ("damping", 5.0, 0.0),
     "m_d = 0.14 kg": ("mass", 0.0, 0.14),

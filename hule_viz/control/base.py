@@ -67,6 +67,7 @@ class Controller(Protocol):
 
     def reset(self, meas: Measurement) -> None:
         """Initialise internal states (integrators, estimates) at the first sample."""
+        return None
 
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques (n,) [N m] to hold for the next period."""
@@ -74,6 +75,7 @@ class Controller(Protocol):
 
     def set_params(self, **params: Any) -> None:
         """Change live parameters (K_d, B_d, gamma, ...) without resetting internal state."""
+        return None
 
     def telemetry(self) -> dict[str, Any]:
         """Quantities worth logging or showing (names to floats or arrays)."""
@@ -90,6 +92,7 @@ class Controller(Protocol):
 
     def write_channels(self, out: np.ndarray) -> None:
         """Fill ``out[:len(channels())]`` with this step's values (after :meth:`compute`)."""
+        return None
 
 
 _PIN: Any = None
