@@ -106,3 +106,25 @@ def test_a_new_parameter_needs_the_table_only(
     s = Session(SessionConfig(controller="impedance"))
     s.apply(cmd)
     assert s.cfg.env.accel_filter_hz == 30.0 and s.params()["accel_filter_hz"] == 30.0
+
+
+# ---------------------------------------------------------------------------- one source of choices
+def test_every_choice_list_has_one_source() -> None:
+    """The choices are the configuration's types and the controller registry, nothing else."""
+    import typing
+
+    from hule_viz import config, params
+    from hule_viz.control import controller_names
+    from hule_viz.model import MODEL_NAMES
+
+    assert params.TABLE["controller"].choices == controller_names()
+    assert params.TABLE["model"].choices == MODEL_NAMES
+    for name, alias in (("element", params.Element), ("scenario", params.Scenario),
+                        ("model", params.ModelName)):  # fmt: skip
+        assert params.TABLE[name].choices == typing.get_args(alias)
+    env = typing.get_type_hints(config.EnvConfig)
+    top = typing.get_type_hints(config.SessionConfig)
+    assert env["element"] is params.Element and top["scenario"] is params.Scenario
+    assert top["model"] is params.ModelName and top["controller"] is str  # the registry's
+    for alias in ("PARAMS", "CHOICES", "ControllerName"):
+        assert not hasattr(params, alias) and not hasattr(config, alias), alias
