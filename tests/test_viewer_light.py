@@ -204,15 +204,28 @@ def test_every_slider_puts_a_refused_value_back(viewer: LiveViewer) -> None:
     assert viewer.rt.published["params"] == params  # nothing was applied
 
 
-def test_k_e_minus_5_reverts(viewer: LiveViewer) -> None:
-    c = viewer.controls
-    k_e = viewer.rt.published["params"]["k_e"]
+def test_k_e_minus_5_reverts_and_its_clamp_is_not_applied(viewer: LiveViewer) -> None:
+    """-5 typed into k_e's box: refused, the box shows the session's k_e at once; the browser
+    then clamps -5 to the slider's 0 when the box loses focus, an echo that is not applied; a
+    0 chosen afterwards is."""
+    rt, c = viewer.rt, viewer.controls
+    k_e = rt.published["params"]["k_e"]
+    assert k_e > 0.0
     c.sliders["k_e"].value = -5.0
     event = _Event()
     c._slider_cb("k_e")(event)
     assert event.client.notes[0][0] == "Not applied" and "k_e" in event.client.notes[0][1]
+    assert c.sliders["k_e"].value == k_e  # put back in the callback
+    c.sliders["k_e"].value = 0.0  # the box's clamp on blur
+    c._slider_cb("k_e")(_Event())
+    assert c.sliders["k_e"].value == k_e
+    rt.submit("step", n=1).result(10)  # a command after: the echo was not queued before it
+    assert rt.published["params"]["k_e"] == k_e
+    c.sliders["k_e"].value = 0.0  # a person's 0
+    c._slider_cb("k_e")(_Event())
+    assert wait_until(lambda: rt.published["params"]["k_e"] == 0.0, 5.0)
+    rt.submit("set_params", k_e=k_e).result(10)
     assert wait_until(lambda: c.sliders["k_e"].value == k_e, 5.0)
-    assert viewer.rt.published["params"]["k_e"] == k_e
 
 
 def test_every_plant_field_puts_a_refused_value_back(viewer: LiveViewer) -> None:
@@ -255,3 +268,22 @@ def test_a_refusal_after_the_command_left_marks_its_controls() -> None:
     assert event.client.notes == [("Failed", "boom")]
     assert not act.busy("k_e")  # the refused control is synced at once
     assert act.take_refused("k_e")
+
+
+def test_a_plant_field_set_back_to_the_profile_drops_its_override(viewer: LiveViewer) -> None:
+    """The session keeps the overrides of its own profile unless sent: a field put back to the
+    profile's value on the page is sent, and the session's plant then shows no override."""
+    rt, plant = viewer.rt, viewer.plant
+    base = plant._values("able", {})
+    plant.dd_profile.value = "able"
+    plant._on_profile(_Event())
+    plant.handles["delay"].value = base["delay"] + 1
+    plant.apply(_Event())
+    assert wait_until(lambda: rt.published["plant_set"] == {"delay": base["delay"] + 1}, 20.0)
+    assert wait_until(lambda: plant._shown[1] == {"delay": base["delay"] + 1}, 5.0)
+    plant.handles["delay"].value = base["delay"]
+    plant.apply(_Event())
+    assert wait_until(lambda: rt.published["plant"] == "able" and not rt.published["plant_set"])
+    assert wait_until(lambda: "**able** plant." in plant.md.content, 5.0)
+    rt.submit("set_options", plant="ideal").result(20)
+    assert wait_until(lambda: rt.published["plant"] == "ideal")

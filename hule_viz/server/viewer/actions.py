@@ -6,7 +6,9 @@ and sends it to the runtime; a refusal or a failure shows as a notification in t
 caused it, naming the parameter and its valid range. A refused command marks the controls
 that sent it (``controls``): the panel that owns them puts them back to the session's values at
 its next sync (:meth:`Actions.take_refused`, in the viewer thread), so a field never keeps a
-value the session did not take.
+value the session did not take. A refused value out of a slider's range is followed, when its
+box loses focus, by the browser's own clamp of it to the slider's end: that echo is not a
+choice, and :meth:`Actions.is_clamp_echo` tells the panel to drop it.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ log = logging.getLogger(__name__)
 TOUCH_HOLD_S = 0.5
 """How long a control a page moved is left alone by the sync from the session [s]."""
 
+ECHO_S = 3.0
+"""How long after a refused out-of-range value its clamp to the slider's end is dropped [s]."""
+
 
 class Actions:
     """Command submission and user messages shared by the page's panels.
@@ -40,6 +45,7 @@ class Actions:
         self.rt = runtime
         self._touched: dict[str, float] = {}  # control key -> last change from a page [perf s]
         self._refused: set[str] = set()  # control keys whose last command was refused
+        self._echo: dict[str, tuple[float, float]] = {}  # key -> (clamped value, perf s)
         self._lock = threading.Lock()
 
     def submit(
@@ -72,6 +78,24 @@ class Actions:
             for k in keys:
                 self._refused.add(k)
                 self._touched.pop(k, None)
+
+    def expect_clamp(self, key: str, handle: Any, refused: float) -> None:
+        """A value ``refused`` was refused for slider ``handle`` (control ``key``): if it lies
+        outside the slider's range, the browser clamps it to the nearest end when the box
+        loses focus; remember that end for :data:`ECHO_S`."""
+        lo, hi = float(handle.min), float(handle.max)
+        if refused < lo or refused > hi:
+            with self._lock:
+                self._echo[key] = (lo if refused < lo else hi, time.perf_counter())
+
+    def is_clamp_echo(self, key: str, value: float) -> bool:
+        """True (once) if ``value`` from control ``key`` is the browser's clamp of a value
+        just refused (:meth:`expect_clamp`), not a person's choice."""
+        with self._lock:
+            echo = self._echo.pop(key, None)
+        return (
+            echo is not None and float(value) == echo[0] and time.perf_counter() - echo[1] < ECHO_S
+        )
 
     def take_refused(self, *keys: str) -> bool:
         """True if one of ``keys`` was refused since the last call (the caller puts the

@@ -260,13 +260,26 @@ class SessionControls:
         def cb(event: Any) -> None:
             if event.client_id is None:  # set from Python: no feedback loop
                 return
-            self.act.touch(key)
             param = self.specs[key].param
-            self.act.submit(
+            value = float(self.sliders[key].value)
+            if self.act.is_clamp_echo(key, value):  # the browser's clamp of a refused value
+                self._revert(param)
+                return
+            self.act.touch(key)
+            fut = self.act.submit(
                 event, "set_params", controls=self._keys[param], **{param: self._value_of(key)}
             )
+            if fut is None:  # refused at once: show the session's value again now
+                self.act.expect_clamp(key, self.sliders[key], value)
+                self._revert(param)
 
         return cb
+
+    def _revert(self, param: str) -> None:
+        """Show the session's value of ``param`` in its sliders."""
+        p = self.act.rt.published["params"]
+        for key in self._keys[param]:
+            set_quiet(self.sliders[key], self.specs[key].value(p))
 
     def _value_of(self, key: str) -> Any:
         """The parameter value the page's sliders make for slider ``key``."""

@@ -122,14 +122,24 @@ class PlantPanel:
         def cb(event: Any) -> None:
             if event.client_id is None:
                 return
-            value = self.handles[name].value
+            handle = self.handles[name]
+            value = handle.value
+            if self.act.is_clamp_echo(f"plant.{name}", value):  # the browser's clamp
+                self._put_back(name)
+                return
             try:
                 make_plant_config(str(self.dd_profile.value), {name: value})
             except ParamError as exc:
-                self.act.refuse(f"plant.{name}")
+                self.act.expect_clamp(f"plant.{name}", handle, float(value))
+                self._put_back(name)
                 self.act.notify(event, "Not applied", str(exc))
 
         return cb
+
+    def _put_back(self, name: str) -> None:
+        """Show field ``name``'s value of the session (or of the page's profile) again."""
+        value = self._field_value(name)
+        set_quiet(self.handles[name], value if isinstance(value, str) else float(value))
 
     def _field_value(self, name: str) -> Any:
         """What field ``name`` shows when it is put back: the session's value when the page's
@@ -145,8 +155,8 @@ class PlantPanel:
         for name, value in self._values(str(self.dd_profile.value), {}).items():
             set_quiet(self.handles[name], value if isinstance(value, str) else float(value))
 
-    def overrides(self) -> dict[str, Any]:
-        """The page's field values that differ from the chosen profile's."""
+    def _page_values(self) -> dict[str, Any]:
+        """The page's field values, typed as the chosen profile's."""
         base = self._values(str(self.dd_profile.value), {})
         out: dict[str, Any] = {}
         for f in self.fields:
@@ -155,26 +165,33 @@ class PlantPanel:
                 value = round(value)
             elif not isinstance(base[f.name], str):
                 value = float(value)
-            if value != base[f.name]:
-                out[f.name] = value
+            out[f.name] = value
         return out
 
+    def overrides(self) -> dict[str, Any]:
+        """The page's field values that differ from the chosen profile's."""
+        base = self._values(str(self.dd_profile.value), {})
+        return {k: v for k, v in self._page_values().items() if v != base[k]}
+
     def apply(self, event: Any) -> None:
-        """Send the plant: ``set_options`` with the profile and its overrides."""
+        """Send the plant: ``set_options`` with the profile and its overrides. On the
+        session's own profile the session keeps its overrides unless sent, so a shown field
+        the session overrides is sent too (back at the profile's value it drops the
+        override)."""
+        profile = str(self.dd_profile.value)
+        plant_set = self.overrides()
+        if profile == self._shown[0]:
+            values = self._page_values()
+            plant_set.update({k: values[k] for k in self._shown[1] if k in values})
         self.act.submit(
-            event, "set_options", controls=("plant",), plant=str(self.dd_profile.value),
-            plant_set=self.overrides(),
-        )  # fmt: skip
+            event, "set_options", controls=("plant",), plant=profile, plant_set=plant_set
+        )
 
     def sync(self, st: dict[str, Any]) -> None:
         """Show the session's plant when it changed (from this page, another, or the API) or
         the session refused the page's; put back a field whose typed value was refused."""
         now = (str(st.get("plant", "ideal")), dict(st.get("plant_set") or {}))
         self._shown = now
-        for name in self.handles:
-            if self.act.take_refused(f"plant.{name}"):
-                value = self._field_value(name)
-                set_quiet(self.handles[name], value if isinstance(value, str) else float(value))
         if now == self._seen and not self.act.take_refused("plant"):
             return
         self._seen = now
