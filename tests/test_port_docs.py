@@ -54,3 +54,9 @@ def test_avr_sizes_are_the_ones_it_quotes(tmp_path: Path) -> None:
     bare, ino = build.build_avr(tmp_path), build.build_arduino(tmp_path)
     assert [int(g) for g in m.groups()] == [bare.text, bare.data + bare.bss, ino.text,
                                             ino.data + ino.bss]  # fmt: skip
+
+
+def test_inverse3_cap_is_the_one_it_quotes() -> None:
+    from hule_viz.device.inverse3 import INVERSE3_SPEC
+
+    assert f"assumes a {INVERSE3_SPEC.max_force:g} N force cap" in _text()

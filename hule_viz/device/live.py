@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from hule_viz.device import frames as fr
+from hule_viz.device.inverse3 import Inverse3Device
 from hule_viz.device.remote import FramedDevice
 from hule_viz.device.safety import Safety, SafetyConfig
 from hule_viz.device.transport import LinkError
@@ -69,7 +70,7 @@ class DeviceLink:
 
     def __init__(
         self,
-        device: FramedDevice,
+        device: FramedDevice | Inverse3Device,
         *,
         mode: str = "hand",
         safety: SafetyConfig | None = None,
@@ -102,6 +103,8 @@ class DeviceLink:
         """``hand`` or ``local`` (raises :class:`ParamError` otherwise)."""
         if mode not in LINK_MODES:
             raise ParamError("mode", f"{mode!r}: one of {', '.join(LINK_MODES)}")
+        if mode == "local" and not getattr(self.device, "local_mode", True):
+            raise ParamError("mode", f"{self.device.url} has hand mode only (no local wall)")
         self.mode = mode
 
     # ------------------------------------------------------------------ lifecycle

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from hule_viz.device.inverse3 import Inverse3Device
 from hule_viz.device.live import LINK_MODES, CouplingConfig, DeviceLink
 from hule_viz.device.remote import FramedDevice, connect
 from hule_viz.device.safety import SafetyConfig
@@ -29,7 +30,7 @@ from hule_viz.device.transport import parse_url
 from hule_viz.errors import HuleVizError, ParamError
 from hule_viz.session import Session
 
-__all__ = ["ACTIONS", "TRACE_COLUMNS", "DevicePort"]
+__all__ = ["ACTIONS", "TRACE_COLUMNS", "DevicePort", "open_device"]
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +43,17 @@ TRACE_COLUMNS = (
 """The device's columns in a recording: device time [s], position [m], velocity [m/s], force
 held [N], its E_c [J], force the host sent [N], coupling force on the handle [N], cut (0/1),
 fault code, newest round trip [ms]; NaN while no device is attached."""
+
+
+def open_device(url: str) -> FramedDevice | Inverse3Device:
+    """Open the device at ``url``: ``serial://...`` and ``udp://...`` speak the port's frames,
+    ``haply://HOST:PORT[?axis=y]`` the Haply Inverse Service's websocket."""
+    if url.startswith("haply://"):
+        dev = Inverse3Device(url)
+        dev.open()
+        return dev
+    parse_url(url)  # a bad URL is a ParamError naming ``device``
+    return connect(url)
 
 
 class DevicePort:
@@ -59,16 +71,21 @@ class DevicePort:
     # ------------------------------------------------------------------ commands
     def connect(self, url: str, session: Session, mode: str = "hand") -> dict[str, Any]:
         """Open ``url`` and attach it to ``session`` (a device already attached is closed)."""
-        parse_url(url)  # a bad URL is a ParamError naming ``device``
         if mode not in LINK_MODES:
             raise ParamError("mode", f"{mode!r}: one of {', '.join(LINK_MODES)}")
+        if not url.startswith("haply://"):
+            parse_url(url)  # a bad URL is a ParamError naming ``device``, before disconnecting
         self.disconnect(session)
         try:
-            dev: FramedDevice = connect(url)
+            dev = open_device(url)
         except HuleVizError as exc:
             self.error = str(exc)
             raise
-        self.link = DeviceLink(dev, mode=mode, safety=self.safety, coupling=self.coupling)
+        try:
+            self.link = DeviceLink(dev, mode=mode, safety=self.safety, coupling=self.coupling)
+        except HuleVizError:
+            dev.close()
+            raise
         self.link.attach(session, float(session.cfg.plant.T))
         self.error = None
         return self.state()
