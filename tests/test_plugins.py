@@ -136,7 +136,7 @@ def test_zwidth_sweeps_the_plugin_on_the_serial_path(site: Path, tmp_path: Path)
     assert 1e3 < point["k_max"] < 1e5 and not point["capped"]  # a boundary, found by bisection
 
 
-def test_api_and_page_offer_the_plugin(site: Path, tmp_path: Path) -> None:
+def test_api_and_page_offer_the_plugin_and_draw_its_channels(site: Path, tmp_path: Path) -> None:
     out = _python(
         site,
         f"""
@@ -168,6 +168,9 @@ def test_api_and_page_offer_the_plugin(site: Path, tmp_path: Path) -> None:
         v = LiveViewer(rt, server)
         v.start()
         out["page"] = list(v.controls.dropdowns["controller"].options)
+        rt.submit("run_for", duration=2.5).result(timeout=120)
+        v.subsystems.update()
+        out["subsystems"] = v.subsystems.html_flows.content
         v.stop()
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
@@ -181,6 +184,8 @@ def test_api_and_page_offer_the_plugin(site: Path, tmp_path: Path) -> None:
     assert {"pd_f_x", "pd_f_y", "pd_f_z"} <= set(got["columns"])  # its channels are traced
     assert got["bad"][0] == 422 and "controller" in got["bad"][1]
     assert "jtpd" in got["page"] and "vdc" in got["page"]
+    for words in ("jtpd: its trace channels", "pd_f_x", "pd_f_z", " N</span>"):
+        assert words in got["subsystems"], (words, got["subsystems"])  # drawn on the page
 
 
 # ---------------------------------------------------------------------------- errors

@@ -50,6 +50,7 @@ __all__ = [
     "load_factory",
     "on_registry_change",
     "problems",
+    "recorded_channels",
     "rediscover",
     "register_controller",
     "unregister_controller",
@@ -116,6 +117,10 @@ class ControllerInfo:
     """The factory; None until an entry point is loaded."""
     error: str = ""
     """Why the entry point failed to load ("" if it loaded or was not tried yet)."""
+    channels: tuple[str, ...] = ()
+    """The trace channels of the last controller built from it in this process."""
+    channel_doc: dict[str, str] = field(default_factory=dict)
+    """``{channel: "[unit] meaning"}`` of :attr:`channels`."""
     _ep: metadata.EntryPoint | None = field(default=None, repr=False)
 
     def where(self) -> str:
@@ -314,9 +319,18 @@ def load_factory(name: str) -> Factory:
         return info.factory
 
 
+def recorded_channels(name: str) -> tuple[tuple[str, ...], dict[str, str]]:
+    """(channels, channel_doc) of the last controller ``name`` built in this process (empty
+    when none was built or the name is not registered)."""
+    with _lock:
+        info = _REGISTRY.get(name)
+        return ((), {}) if info is None else (info.channels, dict(info.channel_doc))
+
+
 def check_controller(name: str, obj: object) -> None:
     """Raise :class:`ControllerLoadError` unless ``obj`` (built by ``name``'s factory) has every
-    method of the :class:`~hule_viz.control.base.Controller` protocol."""
+    method of the :class:`~hule_viz.control.base.Controller` protocol; then record its
+    channels (:func:`recorded_channels`)."""
     required = ("reset", "compute", "set_params", "telemetry", "channels", "channel_doc",
                 "write_channels")  # fmt: skip
     missing = [m for m in required if not callable(getattr(obj, m, None))]
@@ -328,3 +342,7 @@ def check_controller(name: str, obj: object) -> None:
             f"{info.where()} built {type(obj).__name__}, which lacks {', '.join(missing)} "
             "(subclass hule_viz.Controller for the defaults)"
         )
+    info = controller_info(name)
+    with _lock:
+        info.channels = tuple(obj.channels())  # type: ignore[attr-defined]
+        info.channel_doc = dict(obj.channel_doc())  # type: ignore[attr-defined]

@@ -11,7 +11,9 @@ controller it runs):
 The names and docs of the built-in controllers are data of this module (:func:`channel_names`,
 :func:`channel_doc`), so a page can describe them without building one; a registered plug-in
 (:mod:`hule_viz.control.registry`) declares its channels through the same three methods and
-needs no entry here: the session records whatever ``channels()`` names.
+needs no entry here: the session records whatever ``channels()`` names, and
+:func:`channel_names` and :func:`channel_doc` give the channels of the last one built in this
+process.
 
 VDC records the virtual power flows of Appendix B (docs/theory.md#vdc-frames-and-u-maps;
 Zhu, Virtual Decomposition Control, 2010), its link-mass estimates (Lemma 1) and the eq. 20
@@ -29,7 +31,16 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ChannelSource", "ChannelWriter", "channel_doc", "channel_names", "controller_channels"]
+from hule_viz.control.registry import recorded_channels
+
+__all__ = [
+    "BUILTIN_CHANNELS",
+    "ChannelSource",
+    "ChannelWriter",
+    "channel_doc",
+    "channel_names",
+    "controller_channels",
+]
 
 
 @runtime_checkable
@@ -43,20 +54,27 @@ class ChannelSource(Protocol):
     def write_channels(self, out: np.ndarray) -> None: ...
 
 
+BUILTIN_CHANNELS = ("vdc", "nabic", "mfai", "impedance", "render")
+"""The controllers whose channels this module describes (the others describe their own)."""
+
+
 def _indexed(prefix: str, n: int) -> tuple[str, ...]:
     return tuple(f"{prefix}_{i}" for i in range(1, n + 1))
 
 
 def channel_names(controller: str, n: int = 7) -> tuple[str, ...]:
-    """The channels of built-in controller ``controller`` on an ``n``-joint arm, in write
-    order (``()`` for a controller without channels or not built in)."""
+    """The channels of controller ``controller`` on an ``n``-joint arm, in write order: a
+    built-in's from this module, a plug-in's as its last instance in this process named them
+    (``()`` for a controller without channels, or a plug-in not built yet)."""
     if controller == "vdc":
         return (*_indexed("vpf", n), "vpf_tip", *_indexed("m_hat", n), "imp_res")
     if controller == "nabic":
         return _indexed("nn_tau", n)
     if controller == "mfai":
         return _indexed("H_hat", n)
-    return ()
+    if controller in BUILTIN_CHANNELS:
+        return ()
+    return recorded_channels(controller)[0]
 
 
 def channel_doc(controller: str, n: int = 7) -> dict[str, str]:
@@ -89,6 +107,8 @@ def channel_doc(controller: str, n: int = 7) -> dict[str, str]:
     elif controller == "mfai":
         for i in range(1, n + 1):
             doc[f"H_hat_{i}"] = f"[N m] time-delay estimate of the unknown dynamics at joint {i}"
+    elif controller not in BUILTIN_CHANNELS:
+        doc = recorded_channels(controller)[1]
     return doc
 
 
