@@ -2,6 +2,7 @@
 
 hule-viz device list [--json]                        serial ports found {"ports": [...]}
 hule-viz device simulate [--transport serial|udp] [--delay-ms D] [--jitter-ms J] [--drop P]
+    [--stall-at S --stall-ms M] [--push N] [--hand-k K --hand-amp A --hand-freq F]
     [--port N] [--duration S] [--json]               start the simulated device; prints one line
                                                      {"url", "pid", "transport"} and runs until
                                                      stopped (Ctrl-C) or for --duration
@@ -44,6 +45,12 @@ def register(sub: Any) -> None:
     add("--delay-ms", type=num, default=0.0, help="device -> host delay [ms], [0, 1000]")
     add("--jitter-ms", type=num, default=0.0, help="uniform extra delay [ms], [0, 1000]")
     add("--drop", type=num, default=0.0, help="frame loss probability, [0, 1]")
+    add("--stall-at", type=num, default=0.0, help="start of a link stall [s after start]")
+    add("--stall-ms", type=num, default=0.0, help="length of the stall [ms] (0: none)")
+    add("--push", type=num, default=0.0, help="scripted hand: constant force [N]")
+    add("--hand-amp", type=num, default=0.0, help="scripted hand: target amplitude [m]")
+    add("--hand-freq", type=num, default=0.0, help="scripted hand: target frequency [Hz]")
+    add("--hand-k", type=num, default=0.0, help="scripted hand: spring to its target [N/m]")
     add("--duration", type=num, default=0.0, help="run time [s] (default: until Ctrl-C)")
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_cmd_simulate)
@@ -82,6 +89,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     opts = SimOptions(
         transport="pty" if args.transport == "serial" else "udp", port=args.port,
         delay_ms=args.delay_ms, jitter_ms=args.jitter_ms, drop=args.drop, duration=args.duration,
+        stall_at=args.stall_at, stall_ms=args.stall_ms, push=args.push, hand_amp=args.hand_amp,
+        hand_freq=args.hand_freq, hand_k=args.hand_k,
     )  # fmt: skip
     sim = SimulatedDevice(opts)
     sim.start()

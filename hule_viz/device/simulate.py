@@ -77,6 +77,8 @@ class SimOptions:
             ("delay_ms", 0.0, 1000.0), ("delay_down_ms", 0.0, 1000.0), ("jitter_ms", 0.0, 1000.0),
             ("drop", 0.0, 1.0), ("stall_ms", 0.0, 60000.0), ("mass", 1e-3, 100.0),
             ("damping", 0.0, 1000.0), ("res", 0.0, 1e-2), ("max_force", 0.0, 100.0),
+            ("stall_at", 0.0, 1e6), ("push", -100.0, 100.0), ("hand_k", 0.0, 1e5),
+            ("hand_b", 0.0, 1e3), ("hand_amp", 0.0, 1.0), ("hand_freq", 0.0, 100.0),
             ("port", 0, 65535), ("watchdog_us", 1000, 60000),
         ):  # fmt: skip
             v = float(getattr(self, name))
