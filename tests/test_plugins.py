@@ -96,7 +96,7 @@ def test_controllers_lists_the_plugin_with_its_package(site: Path) -> None:
     rows = {r["name"]: r for r in out["controllers"]}
     assert rows["vdc"]["package"] == "hule_viz" and rows["vdc"]["entry_point"] == ""
     jtpd = rows["jtpd"]
-    assert jtpd["package"] == "hule-pd-example"
+    assert jtpd["package"] == "hule-pd-example" and jtpd["version"] == "0.1.0"
     assert jtpd["entry_point"] == "jtpd = hule_pd_example:make_jtpd"
     assert jtpd["loaded"] and not jtpd["error"] and not jtpd["hidden"]
     assert out["problems"] == []
@@ -230,3 +230,18 @@ def test_register_in_code_updates_the_table_and_checks_the_protocol() -> None:
     assert "bare" not in TABLE["controller"].choices
     with pytest.raises(UnknownController, match="valid names: vdc"):
         make_controller("bare", None, None)  # type: ignore[arg-type]
+
+
+def test_rediscover_lists_a_distribution_added_to_sys_path(broken_site: Path) -> None:
+    from hule_viz.control import rediscover
+
+    sys.path.insert(0, str(broken_site))
+    try:
+        rediscover()
+        assert "wobbly" in controller_names() and "wobbly" in TABLE["controller"].choices
+        with pytest.raises(ControllerLoadError, match="package hule-broken-example"):
+            make_controller("wobbly", None, None)  # type: ignore[arg-type]
+    finally:
+        sys.path.remove(str(broken_site))
+        rediscover()
+    assert "wobbly" not in controller_names() and "wobbly" not in TABLE["controller"].choices

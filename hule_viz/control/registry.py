@@ -112,6 +112,8 @@ class ControllerInfo:
     package: str
     doc: str = ""
     entry_point: str = ""
+    version: str = ""
+    """The source package's version ("" when registered in code by a script)."""
     hidden: bool = False
     factory: Factory | None = None
     """The factory; None until an entry point is loaded."""
@@ -134,10 +136,11 @@ class ControllerInfo:
         return f"controller {self.name!r} (registered by {self.package})"
 
     def describe(self) -> dict[str, Any]:
-        """JSON-ready: name, package, entry_point, doc, hidden, loaded, error."""
+        """JSON-ready: name, package, version, entry_point, doc, hidden, loaded, error."""
         return {
             "name": self.name,
             "package": self.package,
+            "version": self.version,
             "entry_point": self.entry_point,
             "doc": self.doc,
             "hidden": self.hidden,
@@ -197,6 +200,8 @@ def register_controller(
         raise ParamError("controller", f"the factory of {name!r} is not callable: {factory!r}")
     source = package or getattr(factory, "__module__", None) or "__main__"
     info = ControllerInfo(name, source, doc or _doc_of(factory), hidden=hidden, factory=factory)
+    if source == BUILTIN_PACKAGE:
+        info.version = _version(BUILTIN_PACKAGE)
     with _lock:
         if package != BUILTIN_PACKAGE:
             _discover()  # a clash with an installed plug-in is found now, not later
@@ -217,6 +222,13 @@ def unregister_controller(name: str) -> None:
     _changed()
 
 
+def _version(package: str) -> str:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:  # a source tree that is not installed
+        return ""
+
+
 def _ep_text(ep: metadata.EntryPoint) -> str:
     return f"{ep.name} = {ep.value}"
 
@@ -230,7 +242,8 @@ def _discover() -> None:
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(ep, "dist", None)
         package = dist.metadata["Name"] if dist is not None else "?"
-        info = ControllerInfo(ep.name, package, entry_point=_ep_text(ep), _ep=ep)
+        version = dist.version if dist is not None else ""
+        info = ControllerInfo(ep.name, package, entry_point=_ep_text(ep), version=version, _ep=ep)
         old = _REGISTRY.get(ep.name)
         if old is not None:
             if old.entry_point == info.entry_point and old.package == info.package:
