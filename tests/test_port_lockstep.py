@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 
 from hule_viz.device import frames as fr
+from hule_viz.device.lesson import CABLE_DELAY_LESSON, run_cable_delay_lesson
 from hule_viz.device.lockstep import LockstepDevice
 from hule_viz.device.remote import FramedDevice
-from hule_viz.device.stability import closed_form_k, delay_table
+from hule_viz.device.stability import DelayPoint, closed_form_k
 
 
 def opened(**kw: float) -> tuple[LockstepDevice, FramedDevice]:
@@ -143,7 +144,10 @@ def test_local_mode_renders_the_wall_on_the_device() -> None:
 
 
 def test_stable_stiffness_follows_the_closed_form_against_delay() -> None:
-    rows = delay_table((0, 1, 2, 4), rel_tol=0.02)
+    lesson = run_cable_delay_lesson(rel_tol=0.02)
+    assert lesson["differs"] == []
+    rows = [DelayPoint(**{k: v for k, v in r.items() if k != "ratio"})
+            for r in lesson["shows"]["rows"]]  # fmt: skip
     for r in rows:
         assert r.k_closed_form == pytest.approx(closed_form_k(1.0, 0.0, 1e-3, r.d))
         assert r.ratio == pytest.approx(1.0, abs=0.10), r
@@ -151,6 +155,12 @@ def test_stable_stiffness_follows_the_closed_form_against_delay() -> None:
     assert hand == sorted(hand, reverse=True)
     local = next(r for r in rows if r.mode == "local")
     assert local.k_measured > 5 * hand[-1]  # local mode recovers the d = 0 bound
+    # the lesson's answer quotes these numbers
+    answer = CABLE_DELAY_LESSON["answer"]
+    assert f"about {round(hand[0], -1):.0f} N/m at 0 ms" in answer
+    assert f"about {round(hand[-1], -1):.0f} N/m at 4 ms" in answer
+    assert "within 1 %" in answer and max(abs(r.ratio - 1) for r in rows) < 0.01 + 0.02
+    assert f"= {local.k_closed_form:.0f} N/m back" in answer
     # docs/device_port.md's table is this one
     doc = (Path(__file__).resolve().parent.parent / "docs" / "device_port.md").read_text()
     table = re.findall(r"^\| (hand|local) +\| (\d+) +\| (\d) \| (\d+) +\| (\d+) +\|$", doc, re.M)
