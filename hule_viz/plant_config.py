@@ -212,10 +212,9 @@ class PlantConfig:
     )  # fmt: skip
     qd_cut: float = _f(
         10.0, "rad/s", 0.0, 100.0,
-        "Safety layer: joint speed limit on the encoder velocity ([m/s] on a slide joint). "
-        "Assumption: about 5x the 1.8 rad/s that ABLE's published 1 m/s Cartesian speed means "
-        "at the hand of a 0.55 m arm, and above the rotor transients of a hard pull on the "
-        "handle (docs/device.md).", lo_open=True,
+        "Safety layer: joint speed limit on the encoder speed averaged over 10 ms ([m/s] on a "
+        "slide joint). Assumption: about 5x the 1.8 rad/s that ABLE's published 1 m/s "
+        "Cartesian speed means at the hand of a 0.55 m arm (docs/device.md).", lo_open=True,
     )  # fmt: skip
     t_sat_cut: float = _f(
         0.05, "s", 0.001, 10.0,

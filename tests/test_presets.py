@@ -56,15 +56,17 @@ def _first_contact(session: object) -> float:
 
 
 def test_unstable_wall_text_measured_energy_below_zero_before_the_cut() -> None:
-    """'Unstable wall' says: within about a tenth of a second of touching, the safety layer
-    cuts; before the cut E_meas goes below zero while the port energy E_c stays above."""
+    """'Unstable wall' says: within about 0.15 s of touching, the force passes the safety
+    layer's 60 N and the drives are cut; before the cut E_meas goes below zero while the port
+    energy E_c stays above."""
     from hule_viz.presets import preset_session
 
     s = preset_session("unstable_wall")
     r = s.run()
     cut = r["safety_cut"]
     assert cut is not None and not r["diverged"]
-    assert 0.0 < cut["t"] - _first_contact(s) < 0.15
+    assert 0.0 < cut["t"] - _first_contact(s) < 0.175
+    assert cut["reason"].startswith("|f_c|") and "> 60 N" in cut["reason"]
     rows = s.cut_row
     E_meas = s.trace["E_meas"][:rows]
     assert E_meas.min() < -r["eps_meas"] and r["E_meas_min"] < 0.0
