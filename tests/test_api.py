@@ -70,7 +70,7 @@ def app(tmp_path: Path, rt: LiveRuntime) -> FastAPI:
 
 @pytest.fixture
 def client(app: FastAPI) -> TestClient:
-    return TestClient(app)
+    return TestClient(app, base_url="http://127.0.0.1")
 
 
 @pytest.fixture
@@ -89,7 +89,7 @@ def raw_get(app: FastAPI, raw_path: str) -> tuple[int, bytes]:
         scope = {
             "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET",
             "scheme": "http", "path": urllib.parse.unquote(path), "raw_path": path.encode(),
-            "query_string": query.encode(), "root_path": "", "headers": [(b"host", b"test")],
+            "query_string": query.encode(), "root_path": "", "headers": [(b"host", b"127.0.0.1")],
             "client": ("test", 1), "server": ("test", 80),
         }  # fmt: skip
 
@@ -430,7 +430,9 @@ def test_zwidth_job_reports_progress_and_result(tmp_path: Path) -> None:
         gate.wait(10)
         return fake_zwidth(element, values, model, t_f, workers, progress, **kw)
 
-    client = TestClient(create_app(recordings_dir=tmp_path, zwidth=slow))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, zwidth=slow), base_url="http://127.0.0.1"
+    )
     r = client.post("/api/zwidth", json={"element": "damping", "values": [0.5, 1.0]})
     assert r.status_code == 202
     job = r.json()["job"]
@@ -452,7 +454,9 @@ def test_a_failing_zwidth_job_says_why(tmp_path: Path) -> None:
     def broken(**_: Any) -> Any:
         raise ParamError("values", "too many")
 
-    client = TestClient(create_app(recordings_dir=tmp_path, zwidth=broken))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, zwidth=broken), base_url="http://127.0.0.1"
+    )
     job = client.post("/api/zwidth", json={"element": "mass"}).json()["job"]
     while (info := client.get(f"/api/zwidth/{job}").json())["status"] in ("queued", "running"):
         time.sleep(0.01)
@@ -474,7 +478,9 @@ def test_a_zwidth_job_shows_its_points_as_found_and_can_be_cancelled(tmp_path: P
                 raise SweepCancelled("cancelled")  # as run_zwidth does
         raise AssertionError("not cancelled")
 
-    client = TestClient(create_app(recordings_dir=tmp_path, zwidth=stepwise))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, zwidth=stepwise), base_url="http://127.0.0.1"
+    )
     job = client.post("/api/zwidth", json={"element": "mass", "values": [0.1, 0.2, 0.3]}).json()
     jid = job["job"]
     while not (info := client.get(f"/api/jobs/{jid}").json())["result"]:
@@ -538,7 +544,9 @@ def test_a_real_paddle_sweep_runs_as_a_job(tmp_path: Path) -> None:
     from hule_viz.analysis.zwidth import run_zwidth
 
     sweep = functools.partial(run_zwidth, cache_dir=tmp_path / "cache")
-    client = TestClient(create_app(recordings_dir=tmp_path, zwidth=sweep))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, zwidth=sweep), base_url="http://127.0.0.1"
+    )
     body = {"element": "damping", "model": "paddle", "values": [0.0, 2.0]}
     jid = client.post("/api/zwidth", json=body).json()["job"]
     while (info := client.get(f"/api/jobs/{jid}").json())["status"] in ("queued", "running"):
@@ -558,7 +566,9 @@ def test_a_queued_job_cancelled_never_runs(tmp_path: Path) -> None:
         gate.wait(10)
         return {"element": element, "points": []}
 
-    client = TestClient(create_app(recordings_dir=tmp_path, zwidth=blocking))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, zwidth=blocking), base_url="http://127.0.0.1"
+    )
     first = client.post("/api/zwidth", json={"element": "mass"}).json()["job"]
     second = client.post("/api/zwidth", json={"element": "damping"}).json()["job"]
     assert client.get(f"/api/jobs/{second}").json()["status"] == "queued"
@@ -571,7 +581,9 @@ def test_a_queued_job_cancelled_never_runs(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------------------- bounds, threads
 def test_session_cap_evicts_the_least_recently_used(tmp_path: Path) -> None:
-    client = TestClient(create_app(recordings_dir=tmp_path, max_sessions=2))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, max_sessions=2), base_url="http://127.0.0.1"
+    )
     a, b = (client.post("/api/sessions", json=QUICK).json()["id"] for _ in range(2))
     client.get(f"/api/sessions/{a}")  # a is now more recent than b
     c = client.post("/api/sessions", json=QUICK).json()["id"]
@@ -669,6 +681,19 @@ def test_fuzz_patch_bodies_accept_exactly_what_the_parameter_table_accepts(
             pytest.fail(f"API accepted {key}={value!r} that the table refuses: {exc}")
 
 
+def _on_loopback(app: Any) -> Any:
+    """``app`` seen as reached at 127.0.0.1 (schemathesis' test client names another host,
+    which the API's Host check refuses)."""
+
+    async def shim(scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] == "http":
+            kept = [(k, v) for k, v in scope["headers"] if k != b"host"]
+            scope = {**scope, "headers": [*kept, (b"host", b"127.0.0.1")]}
+        await app(scope, receive, send)
+
+    return shim
+
+
 def _schema_case_runner(
     op: Any, mode: Any, strategy: Any, tried: collections.Counter[tuple[str, str, int]],
     failures: list[str],
@@ -708,7 +733,7 @@ def test_fuzz_the_openapi_schema(app: FastAPI, client: TestClient, sid: str) -> 
     from hypothesis.errors import Unsatisfiable
     from schemathesis import GenerationMode
 
-    schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+    schema = schemathesis.openapi.from_asgi("/openapi.json", _on_loopback(app))
     tried: collections.Counter[tuple[str, str, int]] = collections.Counter()
     failures: list[str] = []
     for result in schema.get_all_operations():

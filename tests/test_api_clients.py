@@ -34,7 +34,9 @@ def test_sandboxes_are_listed_as_live_sessions_with_independent_parameters(
         rt.start()
     try:
         boxes.held = {"live-1": runtimes[0], "live-2": runtimes[1]}
-        client = TestClient(create_app(None, recordings_dir=tmp_path, clients=boxes))
+        client = TestClient(
+            create_app(None, recordings_dir=tmp_path, clients=boxes), base_url="http://127.0.0.1"
+        )
         listed = {s["id"]: s["kind"] for s in client.get("/api/sessions").json()}
         assert listed == {"live-1": "live", "live-2": "live"}
         assert client.patch("/api/sessions/live-1/params", json={"k_e": 1234.0}).status_code == 200

@@ -30,7 +30,9 @@ def rt() -> Iterator[LiveRuntime]:
 
 @pytest.fixture
 def client(tmp_path: Path, rt: LiveRuntime) -> TestClient:
-    return TestClient(create_app(rt, recordings_dir=tmp_path / "recordings"))
+    return TestClient(
+        create_app(rt, recordings_dir=tmp_path / "recordings"), base_url="http://127.0.0.1"
+    )
 
 
 @pytest.fixture
@@ -179,7 +181,7 @@ def test_the_api_and_serve_commands_take_a_plant(tmp_path: Path) -> None:
     args = build_parser().parse_args(["api", "--plant", "able", "--plant-set", "delay=2"])
     base = _base_config(args)
     assert (base.plant.profile, base.plant.delay) == ("able", 2)
-    client = TestClient(create_app(recordings_dir=tmp_path, base=base))
+    client = TestClient(create_app(recordings_dir=tmp_path, base=base), base_url="http://127.0.0.1")
     sid = client.post("/api/sessions", json=QUICK).json()["id"]
     pool = client.app.state.ctx.sessions.pool  # type: ignore[attr-defined]
     assert pool.get(sid).session.cfg.plant.profile == "able"
@@ -189,7 +191,9 @@ def test_the_api_and_serve_commands_take_a_plant(tmp_path: Path) -> None:
 
 
 def test_a_full_pool_is_409_not_a_bad_parameter(tmp_path: Path) -> None:
-    client = TestClient(create_app(recordings_dir=tmp_path, max_sessions=1))
+    client = TestClient(
+        create_app(recordings_dir=tmp_path, max_sessions=1), base_url="http://127.0.0.1"
+    )
     sid = client.post("/api/sessions", json=QUICK).json()["id"]
     assert client.post(f"/api/sessions/{sid}/recording", json={}).status_code == 201
     r = client.post("/api/sessions", json=QUICK)  # the one session is recorded: not evicted

@@ -43,6 +43,24 @@ def register(sub: Any) -> None:
         help="simulated time per wall-clock time of the live session, range [0.01, 1] "
         "(default 1: real time; 0.05: twenty times slower, the same control steps)",
     )
+    p.add_argument(
+        "--classroom",
+        action="store_true",
+        help="a class on the LAN: a sandbox per student, a join code, teacher, student and "
+        "projector tokens (required for a --host beyond loopback)",
+    )
+    p.add_argument("--join-code", default=None, help="the class's code (default: a random one)")
+    p.add_argument(
+        "--audit",
+        default="classroom-audit.jsonl",
+        help="the classroom's audit log, JSON lines (default classroom-audit.jsonl)",
+    )
+    p.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        help="another name the servers answer to (a reverse proxy's); repeatable",
+    )
     add_plant_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cli_serve)
@@ -76,24 +94,30 @@ def cli_serve(args: argparse.Namespace) -> int:
     if not 1 <= args.max_clients <= 64:
         raise ParamError("max_clients", f"{args.max_clients} out of range [1, 64]")
     time_scale = check_time_scale(getattr(args, "time_scale", 1.0))  # ParamError: exit 2
+    room = _classroom(args) if getattr(args, "classroom", False) else None
     app = ServeApp(
         args.host,
         args.port,
         args.api_port or None,
         session=Session(cfg, live=True),
-        per_client=args.per_client,
+        per_client=args.per_client or room is not None,
         max_clients=args.max_clients,
         runtime_kw={"time_scale": time_scale},
+        room=room,
+        allow_hosts=tuple(getattr(args, "allow_host", None) or ()),
     )
+    app.check_bind()  # ParamError "host": exit 2, saying how to bind safely
     app.start()
     info = {
         "url": app.url,
         "api_url": app.api_url,
         "controller": cfg.controller,
         "plant": cfg.plant.profile,
-        "per_client": args.per_client,
+        "per_client": app.per_client,
     }
-    if getattr(args, "json", False):
+    if room is not None:
+        print_classroom(room, getattr(args, "json", False))
+    elif getattr(args, "json", False):
         print(json.dumps(info), flush=True)
     else:
         tail = f", API at {app.api_url}" if app.api_url else ""
@@ -119,12 +143,66 @@ def cli_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _classroom(args: argparse.Namespace) -> Any:
+    """The classroom of ``serve --classroom`` (ParamError for a bad join code)."""
+    from hule_viz.server.classroom import Classroom
+    from hule_viz.server.classroom.join import CODE_ALPHABET, CODE_LENGTH
+
+    code = getattr(args, "join_code", None)
+    if code is not None and (
+        len(code) != CODE_LENGTH or any(c not in CODE_ALPHABET for c in code.upper())
+    ):
+        raise ParamError(
+            "join_code", f"{CODE_LENGTH} characters of {CODE_ALPHABET} (no 0, O, 1 or I)"
+        )
+    return Classroom(join_code=code, audit_path=getattr(args, "audit", None))
+
+
+def print_classroom(room: Any, as_json: bool) -> None:
+    """The classroom's start: one JSON line, or the LAN URLs, code, QR code and teacher URL."""
+    from hule_viz.server.classroom.qr import qr_text
+
+    u = room.urls
+    info = {
+        "url": u.get("url"),
+        "api_url": u.get("api_url"),
+        "lan_urls": u.get("lan_urls", []),
+        "join_code": room.join_code,
+        "teacher_token": room.teacher.token,
+        "teacher_url": u.get("teacher_url"),
+        "join_url": u.get("join_url"),
+        "projector_url": u.get("projector_url"),
+    }
+    if as_json:
+        print(json.dumps(info), flush=True)
+        return
+    lan = ", ".join(info["lan_urls"]) or "(loopback only: this machine)"
+    print(
+        f"hule-viz classroom (Ctrl-C stops)\n"
+        f"  live page on the LAN: {lan}\n"
+        f"  join code:            {room.join_code}\n"
+        f"  students join at:     {info['join_url']}\n"
+        f"{qr_text(str(info['join_url']))}\n"
+        f"  teacher's dashboard (keep it to yourself): {info['teacher_url']}\n"
+        f"  projector view:       {info['projector_url']}",
+        flush=True,
+    )
+
+
 def cli_api(args: argparse.Namespace) -> int:
     """``hule-viz api``: serve the HTTP API alone (headless sessions only) until interrupted."""
     import uvicorn
 
     from hule_viz.analysis.zwidth.workers import start_early
     from hule_viz.server.api import create_app
+    from hule_viz.server.classroom.hosts import is_loopback
+
+    if not is_loopback(args.host):  # before anything binds
+        raise ParamError(
+            "host",
+            f"{args.host!r} would expose the API to the network without any token: keep "
+            "--host 127.0.0.1, or run hule-viz serve --classroom (tokens and roles)",
+        )
 
     app = create_app(
         recordings_dir=getattr(args, "recordings", None) or "recordings", base=_base_config(args)

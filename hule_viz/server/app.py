@@ -8,6 +8,12 @@ start pose, wall in front of the hand, the paper's gains, VDC, m_d = 0.14 kg), i
 :class:`~hule_viz.server.jobs.JobManager` that the page and the API share (a Z-width map
 started on the page is listed by ``GET /api/jobs``). :meth:`ServeApp.stop` stops all of them
 and frees both ports.
+
+In every mode both servers check the ``Host`` header against the server's own names, the
+``Origin`` of state-changing requests and websockets, cap request bodies and rate-limit, and
+Viser's share tunnel is refused (:mod:`hule_viz.server.classroom`). Binding beyond loopback
+needs ``classroom=True`` (a join code, tokens and roles on every route; per-client sandboxes):
+without it the server refuses to start and says so.
 """
 
 from __future__ import annotations
@@ -20,7 +26,10 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from hule_viz.errors import ParamError
 from hule_viz.server.api import ApiServer, create_app
+from hule_viz.server.classroom.hosts import HostPolicy, is_loopback, lan_addresses
+from hule_viz.server.classroom.viser_guard import ViserGuard, guarded_viser
 from hule_viz.server.jobs import JobManager
 
 __all__ = ["ServeApp"]
@@ -49,6 +58,11 @@ class ServeApp:
             configuration, instead of all sharing one.
         max_clients: most sandboxes at once (per-client mode; 1-64).
         grace_s: how long a sandbox outlives its browser [s] (per-client mode).
+        classroom: a class on the LAN (:class:`hule_viz.server.classroom.Classroom`): per-client
+            sandboxes, a join code, the teacher's, students' and projector's tokens; required
+            to bind beyond loopback.
+        room: the classroom to serve (default: a new one, with ``classroom``).
+        allow_hosts: more names the servers answer to (a reverse proxy's).
     """
 
     def __init__(
@@ -66,6 +80,9 @@ class ServeApp:
         per_client: bool = False,
         max_clients: int = 4,
         grace_s: float = 30.0,
+        classroom: bool = False,
+        room: Any = None,
+        allow_hosts: tuple[str, ...] = (),
     ) -> None:
         self.host = host
         self.port = port
@@ -88,6 +105,39 @@ class ServeApp:
         self.jobs = JobManager(workers=1)
         """The job manager of the page and the API (Z-width maps)."""
         self._stopped = threading.Event()
+        self.classroom = bool(classroom or room is not None)
+        if self.classroom:
+            from hule_viz.server.classroom import Classroom
+
+            self.room = room if room is not None else Classroom()
+            self.per_client = True
+        else:
+            self.room = None
+        self.hosts = HostPolicy.for_bind(host, tuple(allow_hosts))
+        self.guard = ViserGuard(self.hosts, self.room)
+        """The live page's gate (Host, Origin, the page's token, the share tunnel refused)."""
+
+    def check_bind(self) -> None:
+        """Refuse a bind beyond loopback without the classroom's tokens (ParamError "host")."""
+        if not is_loopback(self.host) and not self.classroom:
+            raise ParamError(
+                "host",
+                f"{self.host!r} would expose the page and the API to the network without any "
+                "token: add --classroom (a join code, tokens and roles for every route), or "
+                "keep the default --host 127.0.0.1",
+            )
+        if self.classroom and not self.api_port:
+            raise ParamError("api_port", "classroom mode needs the API (its join page and "
+                             "dashboard): give --api-port a port, not 0")  # fmt: skip
+
+    @property
+    def lan_urls(self) -> list[str]:
+        """The page's addresses on the room's network (empty on a loopback bind)."""
+        if is_loopback(self.host):
+            return []
+        port = self.server.get_port() if self.server else self.port
+        hosts = lan_addresses() if self.host in ("0.0.0.0", "::", "") else [self.host]
+        return [f"http://{f'[{h}]' if ':' in h else h}:{port}" for h in hosts]
 
     @property
     def url(self) -> str:
@@ -105,6 +155,7 @@ class ServeApp:
 
     def start(self) -> ServeApp:
         """Build the session, start the runtime, the page and the API."""
+        self.check_bind()
         if self.per_client:
             return self._start_per_client()
 
@@ -146,6 +197,9 @@ class ServeApp:
             if self._session is not None
             else SessionConfig().validate()
         )
+        seat = projector = None
+        if self.room is not None:
+            seat, projector = self._seat, self._projector
         try:
             self._warm_sweep_workers()
             self.server = self._viser()
@@ -158,8 +212,13 @@ class ServeApp:
                 start_paused=self.start_paused,
                 runtime_kw={"loop_scenario": True, **self.runtime_kw},
                 viewer_kw={"jobs": self.jobs, **self.viewer_kw},
+                seat=seat,
+                projector=projector,
             )
+            if self.room is not None:
+                self.room.sandboxes = self.clients
             self._start_api(None)
+            self._room_urls()
             self.clients.start()
         except BaseException:
             self.stop()
@@ -175,11 +234,46 @@ class ServeApp:
         warm_sweep_workers(int(self.viewer_kw.get("zwidth_workers", 2)))
 
     def _viser(self) -> Any:
-        import viser
+        return guarded_viser(self.host, self.port, self.guard)
 
-        # Viser prints a banner on stdout: keep stdout for our own (JSON) output
-        with contextlib.redirect_stdout(sys.stderr):
-            return viser.ViserServer(host=self.host, port=self.port, verbose=False)
+    def _seat(self, client: Any) -> Any:
+        principal, path = self.guard.principal_of(self.server, int(client.client_id))
+        return self.room.seat(principal, path)
+
+    def _projector(self, client: Any) -> Any:
+        from hule_viz.server.viewer.classroom_panel import ProjectorView
+
+        room, clients = self.room, self.clients
+
+        def pick() -> tuple[str | None, Any, str]:
+            sid = room.projected
+            rt = clients.get(sid) if sid else None
+            student = room.student_of(sid) if sid else None
+            return sid, rt, f"{student.name} ({sid})" if student else str(sid or "")
+
+        return ProjectorView(self.server, client, pick)
+
+    def _room_urls(self) -> None:
+        """The classroom's addresses, once both servers listen."""
+        room = self.room
+        if room is None or self.api is None:
+            return
+        api_port = self.api.port
+        lan = lan_addresses() if self.host in ("0.0.0.0", "::", "") else []
+        if not is_loopback(self.host) and self.host not in ("0.0.0.0", "::", ""):
+            lan = [self.host]
+        base = lan[0] if lan else "127.0.0.1"
+        shown = f"[{base}]" if ":" in base else base
+        api = f"http://{shown}:{api_port}"
+        room.urls.update(
+            url=self.url,
+            api_url=self.api_url,
+            lan_urls=self.lan_urls,
+            viser_port=self.server.get_port(),
+            join_url=f"{api}/join?code={room.join_code}",
+            teacher_url=f"{api}/teacher?token={room.teacher.token}",
+            projector_url=f"{api}/projector?token={room.projector.token}",
+        )
 
     def _start_api(self, runtime: Any) -> None:
         if not self.api_port:
@@ -187,7 +281,9 @@ class ServeApp:
         if self._api_factory is not None:
             app = self._api_factory(runtime)
         else:
-            app = create_app(runtime, jobs=self.jobs, clients=self.clients)
+            app = create_app(
+                runtime, jobs=self.jobs, clients=self.clients, room=self.room, hosts=self.hosts
+            )
         self.api = ApiServer(app, self.host, self.api_port)
         self.api.start()
 

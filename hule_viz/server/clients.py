@@ -12,6 +12,13 @@ its session when the server is full). The sessions are ``live-1``, ``live-2``, .
 reused), listed by :meth:`ClientSessions.sessions` with kind ``live`` and reachable by id with
 :meth:`ClientSessions.get` (what ``GET /api/sessions`` serves in per-client mode).
 
+In classroom mode (``hule-viz serve --classroom``) a ``seat`` callable decides where each
+browser goes (:class:`~hule_viz.server.classroom.seat.Seat`): the sandbox its token owns
+(:meth:`ClientSessions.reserve` makes it at the join; it is kept, browser or not, until
+:meth:`ClientSessions.free`), the projector's read-only view, or a message. A student's page
+drives its sandbox through :class:`~hule_viz.server.classroom.lock.LockableRuntime`, so the
+teacher can lock its controls.
+
 The shared session (one runtime, one page for every browser, ``hule-viz serve`` without
 ``--per-client``) stays the default; this module is used only when asked for.
 """
@@ -29,6 +36,9 @@ from typing import Any
 import viser
 
 from hule_viz.errors import ParamError
+from hule_viz.server.classroom.lock import LockableRuntime
+from hule_viz.server.classroom.seat import Seat
+from hule_viz.server.jobs import PoolFullError
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer import LiveViewer
 
@@ -50,7 +60,11 @@ class SessionSlot:
     viewer: LiveViewer | None = None
     created: float = field(default_factory=time.time)
     left_at: float | None = None
-    """When its browser left [time.monotonic s] (None: a browser drives it)."""
+    """When its browser left [time.monotonic s] (None: a browser drives it, or it is owned)."""
+    owner: str | None = None
+    """The key of the token that owns it (classroom mode; kept until freed), else None."""
+    label: str = ""
+    """Who drives it (a student's name)."""
 
 
 class ClientSessions:
@@ -67,6 +81,10 @@ class ClientSessions:
         start_paused: new sessions start paused.
         runtime_kw: extra keyword arguments for :class:`LiveRuntime` (``process``, ...).
         viewer_kw: extra keyword arguments for :class:`LiveViewer` (``jobs``, rates, ...).
+        seat: classroom mode: ``seat(client) -> Seat``, where a browser goes (None: a sandbox
+            per browser).
+        projector: classroom mode: ``projector(client) -> view`` builds the read-only view of
+            the projector's session on that browser (the view has ``stop()``).
     """
 
     def __init__(
@@ -80,6 +98,8 @@ class ClientSessions:
         start_paused: bool = False,
         runtime_kw: dict[str, Any] | None = None,
         viewer_kw: dict[str, Any] | None = None,
+        seat: Callable[[viser.ClientHandle], Seat] | None = None,
+        projector: Callable[[viser.ClientHandle], Any] | None = None,
     ) -> None:
         if not (1 <= int(max_clients) <= 64):
             raise ParamError("max_clients", f"{max_clients} out of range [1, 64]")
@@ -101,6 +121,9 @@ class ClientSessions:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._reaper: threading.Thread | None = None
+        self.seat = seat
+        self.projector = projector
+        self._projectors: dict[int, Any] = {}
         self.refused = 0
         """Browsers told that every place was taken (since start)."""
 
@@ -125,6 +148,11 @@ class ClientSessions:
             self._slots.clear()
             self._by_client.clear()
             self._waiting.clear()
+            views = list(self._projectors.values())
+            self._projectors.clear()
+        for view in views:
+            with contextlib.suppress(Exception):
+                view.stop()
         for slot in slots:
             self._free(slot)
 
@@ -151,6 +179,8 @@ class ClientSessions:
                 "t": float(st["t"]),
                 "controller": st["params"]["controller"],
                 "paused": bool(st["paused"]),
+                "owner": s.owner,
+                "label": s.label,
             })  # fmt: skip
         return out
 
@@ -176,9 +206,105 @@ class ClientSessions:
         with self._lock:
             return len(self._waiting)
 
+    # ------------------------------------------------------------------ owned sandboxes
+    def reserve(self, owner: str, label: str = "") -> str:
+        """The sandbox of ``owner`` (made now if it has none; kept until :meth:`free`).
+
+        Raises:
+            PoolFullError: every place is taken.
+        """
+        with self._lock:
+            mine = self._owned(owner)
+            if mine is not None:
+                return mine.sid
+            if len(self._slots) + self._building >= self.max_clients:
+                raise PoolFullError(
+                    f"every sandbox is in use ({self.max_clients} of {self.max_clients})"
+                )
+            self._building += 1
+        try:
+            slot = self._new_slot(None)
+        finally:
+            with self._lock:
+                self._building -= 1
+        slot.owner, slot.label = owner, label
+        with self._lock:
+            self._slots[slot.sid] = slot
+        log.info("sandbox %s made for %s", slot.sid, label or owner)
+        return slot.sid
+
+    def free(self, sid: str) -> bool:
+        """Stop sandbox ``sid`` now (its page says so). False: no such sandbox."""
+        with self._lock:
+            slot = self._slots.pop(sid, None)
+            if slot is None:
+                return False
+            cid = slot.client_id
+            if cid is not None:
+                self._by_client.pop(cid, None)
+        client = None
+        if cid is not None:
+            client = self.server.get_clients().get(cid)
+        self._free(slot)
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.gui.reset()
+                client.gui.add_markdown(
+                    f"**Your sandbox {sid} was freed by the teacher.** Join the class again "
+                    "for a new one."
+                )
+        self._admit_waiting()
+        return True
+
+    def _owned(self, owner: str | None) -> SessionSlot | None:
+        if owner is None:
+            return None
+        return next((s for s in self._slots.values() if s.owner == owner), None)
+
+    def _seat_client(self, client: viser.ClientHandle) -> None:
+        cid = int(client.client_id)
+        try:
+            seat = self.seat(client) if self.seat is not None else Seat("refuse")
+        except Exception:
+            log.exception("could not seat client %d", cid)
+            seat = Seat("refuse", label="**This page could not be seated**: see the server's log.")
+        if seat.kind == "refuse":
+            client.gui.add_markdown(seat.label or "**This page is not admitted.**")
+            return
+        if seat.kind == "projector":
+            if self.projector is None:
+                client.gui.add_markdown("**This server has no projector view.**")
+                return
+            view = self.projector(client)
+            with self._lock:
+                self._projectors[cid] = view
+            return
+        try:
+            sid = self.reserve(str(seat.owner), seat.label)
+        except PoolFullError as exc:
+            client.gui.add_markdown(f"**{exc}**: the teacher can free one on the dashboard.")
+            return
+        with self._lock:
+            slot = self._slots.get(sid)
+            if slot is None:
+                return
+            old = slot.viewer if slot.client_id is not None else None
+            if slot.client_id is not None:
+                self._by_client.pop(slot.client_id, None)
+            slot.viewer = None
+            slot.client_id = cid
+            slot.left_at = None
+            self._by_client[cid] = sid
+        if old is not None:
+            old.stop()  # the same token's other page stops following the sandbox
+        self._attach(slot, client, label=seat.label, locked=seat.locked, **seat.viewer_kw)
+
     # ------------------------------------------------------------------ browsers
     def _on_connect(self, client: viser.ClientHandle) -> None:
         if self._stop.is_set():
+            return
+        if self.seat is not None:
+            self._seat_client(client)
             return
         cid = int(client.client_id)
         with self._lock:
@@ -213,7 +339,7 @@ class ClientSessions:
             self._by_client[cid] = slot.sid
         self._attach(slot, client)
 
-    def _new_slot(self, cid: int) -> SessionSlot:
+    def _new_slot(self, cid: int | None) -> SessionSlot:
         with self._lock:
             self._next += 1
             sid = f"live-{self._next}"
@@ -226,15 +352,25 @@ class ClientSessions:
         rt.start()
         return SessionSlot(sid, rt, cid)
 
-    def _attach(self, slot: SessionSlot, client: viser.ClientHandle) -> None:
-        label = (
+    def _attach(
+        self,
+        slot: SessionSlot,
+        client: viser.ClientHandle,
+        *,
+        label: str | None = None,
+        locked: Callable[[], bool] | None = None,
+        **viewer_kw: Any,
+    ) -> None:
+        label = label or (
             f"You drive your own session **{slot.sid}** (per-client mode: each browser has its "
             f"own, at most {self.max_clients}; it is freed {self.grace_s:g} s after you leave)."
         )
+        runtime: Any = slot.runtime if locked is None else LockableRuntime(slot.runtime, locked)
         try:
             viewer = LiveViewer(
-                slot.runtime, self.server, client=client, session_label=label, **self.viewer_kw
-            )
+                runtime, self.server, client=client, session_label=label,
+                **{**self.viewer_kw, **viewer_kw},
+            )  # fmt: skip
             viewer.start()
         except Exception:
             log.exception("could not build the page of session %s", slot.sid)
@@ -260,15 +396,20 @@ class ClientSessions:
         cid = int(client.client_id)
         with self._lock:
             self._waiting.pop(cid, None)
+            view = self._projectors.pop(cid, None)
             sid = self._by_client.pop(cid, None)
             slot = self._slots.get(sid) if sid is not None else None
             viewer = None
             if slot is not None and slot.client_id == cid:
                 slot.client_id = None
-                slot.left_at = time.monotonic()
+                if slot.owner is None:  # an owned sandbox waits for its owner, unreaped
+                    slot.left_at = time.monotonic()
                 viewer, slot.viewer = slot.viewer, None
         if viewer is not None:
             viewer.stop()
+        if view is not None:
+            with contextlib.suppress(Exception):
+                view.stop()
 
     # ------------------------------------------------------------------ freeing
     def _reap_loop(self) -> None:

@@ -22,6 +22,26 @@ Endpoints (parameter names as on the command line)::
     GET    /api/recordings/{id}                download (a ZIP archive, see hule_viz.recording)
     GET    /api/recordings/{id}/header         its header (JSON)
 
+Classroom (``hule-viz serve --classroom``)::
+
+    POST   /api/classroom/join                 {"code", "name"} -> {"token", "session"} (open)
+    GET    /api/classroom/me                   who this token is
+    GET    /api/classroom                      join code, URLs, QR code (teacher)
+    GET    /api/classroom/students             the dashboard's rows (teacher)
+    GET    /api/classroom/projector            the session on the projector
+    PUT    /api/classroom/projector            choose it (teacher)
+    POST   /api/classroom/push                 a preset or lesson step to one or all (teacher)
+    POST   /api/classroom/reset                reset one or all (teacher)
+    POST   /api/classroom/lock                 lock or unlock students' controls (teacher)
+    DELETE /api/classroom/sandboxes/{id}       free a sandbox (teacher)
+    GET    /api/classroom/audit                the audit log's last events (teacher)
+
+Every request passes the gate first (:mod:`hule_viz.server.classroom.guard`): a ``Host`` that
+is not one of the server's names is 400, a state-changing request from another site 403, a
+body over 64 KiB 413, too many requests from one token or address 429 (``Retry-After``). In
+classroom mode every route but ``/api/health`` and the join needs a token (``Authorization:
+Bearer``): 401 missing, 403 the wrong role.
+
 Input is checked before anything runs: NaN, infinities, out-of-range, wrong types, missing and
 unknown fields are answered 422 with the parameter named (``message`` says it in one line;
 ``detail`` lists each error with its location). JSON has no infinity: ``gamma`` takes the
@@ -46,10 +66,19 @@ from hule_viz import __version__
 from hule_viz.analysis.zwidth import run_zwidth
 from hule_viz.config import SessionConfig
 from hule_viz.recording import DEFAULT_DIR
-from hule_viz.server.api import routes_jobs, routes_recordings, routes_sessions
+from hule_viz.server.api import (
+    pages,
+    routes_classroom,
+    routes_jobs,
+    routes_recordings,
+    routes_sessions,
+)
 from hule_viz.server.api.adapter import LiveHandle, Sessions
 from hule_viz.server.api.context import ApiContext
-from hule_viz.server.api.errors import install_handlers
+from hule_viz.server.api.errors import ERROR_RESPONSES, install_handlers
+from hule_viz.server.classroom.guard import ApiGuard
+from hule_viz.server.classroom.hosts import HostPolicy
+from hule_viz.server.classroom.limits import BODY_LIMIT, RateLimiter
 from hule_viz.server.jobs import JobManager, SessionPool
 
 __all__ = ["create_app"]
@@ -66,6 +95,11 @@ def create_app(
     jobs: JobManager | None = None,
     base: SessionConfig | None = None,
     clients: Any = None,
+    room: Any = None,
+    hosts: HostPolicy | None = None,
+    write_rate: tuple[float, int] | None = (20.0, 40),
+    read_rate: tuple[float, int] | None = (200.0, 400),
+    body_limit: int = BODY_LIMIT,
 ) -> FastAPI:
     """The FastAPI app.
 
@@ -82,6 +116,13 @@ def create_app(
             ``hule-viz api --plant ...`` sets its plant); a body's parameters apply on top.
         clients: the per-client sandboxes (:class:`hule_viz.server.clients.ClientSessions`),
             listed as live sessions ``live-1``, ``live-2``, ... (``hule-viz serve --per-client``).
+        room: the classroom (:class:`hule_viz.server.classroom.Classroom`): tokens and roles
+            on every route (None: no tokens, for loopback use).
+        hosts: the server's own names (default: the loopback names).
+        write_rate: (requests per second, burst) of state-changing requests per token or
+            address (None: no limit).
+        read_rate: the same for the other requests.
+        body_limit: largest request body [bytes] (413 beyond).
     """
     pool = SessionPool(max_sessions=max_sessions, workers=workers, trace_rows=trace_rows)
     own_jobs = jobs is None
@@ -94,6 +135,7 @@ def create_app(
         zwidth=run_zwidth if zwidth is None else zwidth,
         max_sessions=max_sessions,
         base=(base or SessionConfig()).validate(),
+        room=room,
     )
 
     @contextlib.asynccontextmanager
@@ -108,9 +150,18 @@ def create_app(
         version=__version__,
         description=(__doc__ or "").split("\n\n", 1)[1].replace("::", ":"),
         lifespan=lifespan,
+        responses=ERROR_RESPONSES,
     )
     app.state.ctx = ctx
     install_handlers(app)
-    for module in (routes_sessions, routes_recordings, routes_jobs):
+    for module in (routes_sessions, routes_recordings, routes_jobs, routes_classroom, pages):
         app.include_router(module.router)
+    app.add_middleware(
+        ApiGuard,
+        hosts=hosts or HostPolicy.for_bind("127.0.0.1"),
+        room=room,
+        writes=RateLimiter(*write_rate) if write_rate else None,
+        reads=RateLimiter(*read_rate) if read_rate else None,
+        body_limit=body_limit,
+    )
     return app

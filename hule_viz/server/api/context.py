@@ -13,7 +13,7 @@ from hule_viz.config import SessionConfig
 from hule_viz.server.api.adapter import Sessions
 from hule_viz.server.jobs import JobManager
 
-__all__ = ["ApiContext", "Ctx", "get_context"]
+__all__ = ["ApiContext", "Ctx", "get_context", "principal_of"]
 
 
 @dataclass
@@ -27,6 +27,7 @@ class ApiContext:
         zwidth: the Z-width sweep function (``hule_viz.analysis.zwidth.run_zwidth``).
         max_sessions: headless sessions kept at once.
         base: the configuration a new headless session starts from.
+        room: the classroom (``hule-viz serve --classroom``; None: no tokens).
     """
 
     sessions: Sessions
@@ -35,6 +36,12 @@ class ApiContext:
     zwidth: Callable[..., dict[str, Any]]
     max_sessions: int
     base: SessionConfig
+    room: Any = None
+
+
+def principal_of(request: Request) -> Any:
+    """The token holder the API's gate found (a classroom Principal), or None."""
+    return getattr(request.state, "principal", None)
 
 
 def get_context(request: Request) -> ApiContext:

@@ -9,6 +9,8 @@ exception                              status
 :class:`~hule_viz.errors.ParamError`   422 (the parameter and its valid range)
 request validation (pydantic)          422 (each field, with its location)
 :class:`NotFound`                      404 (and the known ids)
+classroom refusal (``Refusal``)        its own: 401 no token, 403 wrong role or
+                                       quota, 409, 429 (with ``Retry-After``)
 session busy, pool or job queue full   409
 recording refused or unreadable        409
 live loop stopped or not answering     503
@@ -32,10 +34,40 @@ from hule_viz.errors import HuleVizError, ParamError
 from hule_viz.jsonable import to_json
 from hule_viz.params import TABLE
 from hule_viz.recording import RecordingError
+from hule_viz.server.classroom.refusal import Refusal
 from hule_viz.server.jobs import PoolFullError, SessionBusyError
 from hule_viz.server.runtime import RuntimeStoppedError
 
-__all__ = ["ApiError", "NotFound", "error_response", "install_handlers", "not_found"]
+__all__ = [
+    "ERROR_RESPONSES",
+    "ApiError",
+    "NotFound",
+    "error_response",
+    "install_handlers",
+    "not_found",
+]
+
+
+def _declared(description: str) -> dict[str, Any]:
+    schema = {
+        "type": "object",
+        "properties": {"message": {"type": "string"}, "detail": {}},
+        "required": ["message"],
+    }
+    return {"description": description, "content": {"application/json": {"schema": schema}}}
+
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: _declared("Host is not one of this server's names"),
+    401: _declared("a token is needed (classroom mode): Authorization: Bearer <token>"),
+    403: _declared("the token's role may not do this, another site's request, or a quota"),
+    404: _declared("no such session, job, recording or sandbox"),
+    409: _declared("busy, full, or conflicting state"),
+    413: _declared("request body over the server's limit"),
+    429: _declared("too many requests from this token or address: see Retry-After"),
+    503: _declared("the live loop is not running or not answering"),
+}
+"""The error answers every route may give (declared in the OpenAPI schema)."""
 
 
 class ApiError(HuleVizError):
@@ -111,8 +143,13 @@ def _validation_response(errors: list[dict[str, Any]]) -> JSONResponse:
 
 def error_response(exc: BaseException) -> JSONResponse:
     """The answer to one of the tool's own exceptions (see the module's table)."""
+    headers: dict[str, str] = {}
     if isinstance(exc, ApiError):
         status, message, loc = exc.status, exc.message, exc.loc
+    elif isinstance(exc, Refusal):
+        status, message, loc = exc.status, exc.message, ()
+        if exc.retry_after is not None:
+            headers["Retry-After"] = str(max(1, int(exc.retry_after + 0.999)))
     elif isinstance(exc, ParamError):
         status, message, loc = 422, str(exc), ("body", exc.name)
     else:
@@ -121,7 +158,7 @@ def error_response(exc: BaseException) -> JSONResponse:
     content: dict[str, Any] = {"message": message, "detail": message}
     if status == 422:
         content["detail"] = [{"loc": list(loc), "msg": message, "type": "value_error"}]
-    return JSONResponse(status_code=status, content=content)
+    return JSONResponse(status_code=status, content=content, headers=headers or None)
 
 
 def install_handlers(app: FastAPI) -> None:

@@ -10,13 +10,14 @@ from __future__ import annotations
 import threading
 from typing import Annotated, Any, cast
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi import Path as PathParam
 
 from hule_viz.analysis.zwidth import settings_for_session
 from hule_viz.jsonable import to_json
 from hule_viz.server.api.context import ApiContext, Ctx
 from hule_viz.server.api.errors import not_found
+from hule_viz.server.api.ownership import check_job, job_started, visible, zwidth_allowed
 from hule_viz.server.api.routes_sessions import session_config
 from hule_viz.server.api.schemas import (
     ZW_SESSION_PARAMS,
@@ -60,10 +61,12 @@ async def _sweep_settings(ctx: ApiContext, body: ZwidthBase) -> dict[str, Any]:
 
 
 @router.post("/api/zwidth", response_model=JobCreated, status_code=202, tags=["jobs"])
-async def start_zwidth(ctx: Ctx, request: ZwidthRequest) -> dict[str, Any]:  # type: ignore[valid-type]
+async def start_zwidth(ctx: Ctx, req: Request, request: ZwidthRequest) -> dict[str, Any]:  # type: ignore[valid-type]
     """Start a sweep as a job: ``GET /api/jobs/{job}`` shows its progress (after every trial)
-    and the points found so far; ``POST /api/jobs/{job}/cancel`` stops it."""
+    and the points found so far; ``POST /api/jobs/{job}/cancel`` stops it. A student's token:
+    on their own sandbox, one worker, one sweep at a time."""
     body = cast(ZwidthBase, request)
+    zwidth_allowed(req, ctx, body.session, int(body.workers or 1))
     sweep = ctx.zwidth
     settings = await _sweep_settings(ctx, body)
     shown = {k: settings[k] for k in ("model", "t_f", "controller")}
@@ -92,31 +95,41 @@ async def start_zwidth(ctx: Ctx, request: ZwidthRequest) -> dict[str, Any]:  # t
 
     params = {**body.model_dump(exclude_unset=True), **shown}
     job = ctx.jobs.submit("zwidth", params, work)  # PoolFullError: 409
+    job_started(req, ctx, job.id)
     return {"job": job.id}
 
 
 @router.get("/api/zwidth", response_model=list[JobInfo], tags=["jobs"])
-async def list_zwidth(ctx: Ctx) -> list[dict[str, Any]]:
-    return [to_json(j.to_dict()) for j in ctx.jobs.list() if j.kind == "zwidth"]
+async def list_zwidth(ctx: Ctx, request: Request) -> list[dict[str, Any]]:
+    jobs = visible(request, ctx, "jobs", ctx.jobs.list(), lambda j: j.id)
+    return [to_json(j.to_dict()) for j in jobs if j.kind == "zwidth"]
 
 
 @router.get("/api/zwidth/{job}", response_model=JobInfo, tags=["jobs"])
-async def get_zwidth(ctx: Ctx, job: JobId) -> dict[str, Any]:
-    return dict(to_json(_job(ctx, job).to_dict()))
+async def get_zwidth(ctx: Ctx, request: Request, job: JobId) -> dict[str, Any]:
+    found = _job(ctx, job)
+    check_job(request, ctx, "jobs", job)
+    return dict(to_json(found.to_dict()))
 
 
 @router.get("/api/jobs", response_model=list[JobInfo], tags=["jobs"])
-async def list_jobs(ctx: Ctx) -> list[dict[str, Any]]:
-    return [to_json(j.to_dict()) for j in ctx.jobs.list()]
+async def list_jobs(ctx: Ctx, request: Request) -> list[dict[str, Any]]:
+    """Every job (a student's token: their own)."""
+    jobs = visible(request, ctx, "jobs", ctx.jobs.list(), lambda j: j.id)
+    return [to_json(j.to_dict()) for j in jobs]
 
 
 @router.get("/api/jobs/{job}", response_model=JobInfo, tags=["jobs"])
-async def get_job(ctx: Ctx, job: JobId) -> dict[str, Any]:
-    return dict(to_json(_job(ctx, job).to_dict()))
+async def get_job(ctx: Ctx, request: Request, job: JobId) -> dict[str, Any]:
+    found = _job(ctx, job)
+    check_job(request, ctx, "jobs", job)
+    return dict(to_json(found.to_dict()))
 
 
 @router.post("/api/jobs/{job}/cancel", response_model=JobInfo, tags=["jobs"])
-async def cancel_job(ctx: Ctx, job: JobId) -> dict[str, Any]:
-    """Ask a queued or running job to stop (a finished one is answered as it is)."""
+async def cancel_job(ctx: Ctx, request: Request, job: JobId) -> dict[str, Any]:
+    """Ask a queued or running job to stop (a finished one is answered as it is); a student's
+    token stops only their own."""
     _job(ctx, job)
+    check_job(request, ctx, "jobs", job)
     return dict(to_json(ctx.jobs.cancel(job).to_dict()))

@@ -6,7 +6,7 @@ import asyncio
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Body, Request
 from fastapi import Path as PathParam
 from fastapi.responses import FileResponse
 
@@ -21,6 +21,7 @@ from hule_viz.recording import (
 from hule_viz.recording.format import LIVE_DECIMATE, PARTIAL
 from hule_viz.server.api.context import Ctx
 from hule_viz.server.api.errors import ApiError, not_found
+from hule_viz.server.api.ownership import check_job, check_recording, recording_started, visible
 from hule_viz.server.api.routes_sessions import SID
 from hule_viz.server.api.schemas import (
     ID_PATTERN,
@@ -69,9 +70,11 @@ def recording_path(directory: Path, rid: str) -> Path:
     tags=["recordings"],
 )
 async def start_recording(
-    ctx: Ctx, sid: SID, body: Annotated[RecordingStart | None, Body()] = None
+    ctx: Ctx, request: Request, sid: SID, body: Annotated[RecordingStart | None, Body()] = None
 ) -> dict[str, Any]:
+    """Start recording (a student's token: one at a time, while the folder has room)."""
     body = body or RecordingStart.model_validate({})
+    check_recording(request, ctx)
     name = body.model_dump(exclude_unset=True).get("name")
     session = ctx.sessions.get(sid)
     decimate = body.decimate or (LIVE_DECIMATE if session.info()["kind"] == "live" else 1)
@@ -84,6 +87,7 @@ async def start_recording(
     ):
         raise ApiError(409, f"name: a recording {name!r} exists already", ("body", "name"))
     path = await session.start_recording(rec, target)  # RecordingError: 409
+    recording_started(request, ctx, recording_id(path.name))
     return {"recording": recording_id(path.name), "file": path.name}
 
 
@@ -97,10 +101,12 @@ async def stop_recording(ctx: Ctx, sid: SID) -> dict[str, Any]:
 
 
 @router.get("/api/recordings", response_model=list[RecordingInfo], tags=["recordings"])
-async def recordings(ctx: Ctx) -> list[dict[str, Any]]:
+async def recordings(ctx: Ctx, request: Request) -> list[dict[str, Any]]:
     """Finished recordings, and interrupted ones (``state`` "recoverable": ``hule-viz recover``
-    turns them into a recording of everything up to the last complete chunk)."""
-    return await asyncio.to_thread(list_recordings, ctx.recordings_dir, include_interrupted=True)
+    turns them into a recording of everything up to the last complete chunk). A student's
+    token lists their own."""
+    found = await asyncio.to_thread(list_recordings, ctx.recordings_dir, include_interrupted=True)
+    return visible(request, ctx, "recordings", found, lambda r: recording_id(r["file"]))
 
 
 @router.get(
@@ -114,13 +120,15 @@ async def recordings(ctx: Ctx) -> list[dict[str, Any]]:
         }
     },
 )
-async def download_recording(ctx: Ctx, rid: RID) -> FileResponse:
+async def download_recording(ctx: Ctx, request: Request, rid: RID) -> FileResponse:
+    check_job(request, ctx, "recordings", rid)
     path = recording_path(ctx.recordings_dir, rid)
     return FileResponse(path, media_type=media_type(path), filename=path.name)
 
 
 @router.get("/api/recordings/{rid}/header", tags=["recordings"])
-async def recording_header(ctx: Ctx, rid: RID) -> dict[str, Any]:
+async def recording_header(ctx: Ctx, request: Request, rid: RID) -> dict[str, Any]:
+    check_job(request, ctx, "recordings", rid)
     path = recording_path(ctx.recordings_dir, rid)
     try:
         return dict(await asyncio.to_thread(read_header, path))  # RecordingError: 409

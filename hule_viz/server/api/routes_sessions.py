@@ -10,12 +10,12 @@ import asyncio
 import logging
 from typing import Annotated, Any, Literal, cast
 
-from fastapi import APIRouter, Body, Query, Response
+from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi import Path as PathParam
 from pydantic import BaseModel
 
 from hule_viz import __version__
-from hule_viz.commands import parse_command
+from hule_viz.commands import RunFor, Step, parse_command
 from hule_viz.config import SessionConfig, apply_params
 from hule_viz.control import available_controllers
 from hule_viz.errors import HuleVizError, ParamError
@@ -23,6 +23,7 @@ from hule_viz.jsonable import to_json
 from hule_viz.plant_config import plant_table
 from hule_viz.server.api.context import Ctx
 from hule_viz.server.api.errors import ApiError
+from hule_viz.server.api.ownership import check_run, may_see_session
 from hule_viz.server.api.schemas import (
     MAX_RUN_S,
     CommandRequest,
@@ -81,8 +82,9 @@ async def health(ctx: Ctx) -> dict[str, Any]:
 
 
 @router.get("/api/sessions", response_model=list[SessionInfo], tags=["sessions"])
-async def list_sessions(ctx: Ctx) -> list[dict[str, Any]]:
-    return [s.info() for s in ctx.sessions.all()]
+async def list_sessions(ctx: Ctx, request: Request) -> list[dict[str, Any]]:
+    """Every session (a student's token: their own sandbox; the projector's: its session)."""
+    return [s.info() for s in ctx.sessions.all() if may_see_session(request, ctx, s.id)]
 
 
 @router.post("/api/sessions", response_model=Created, status_code=201, tags=["sessions"])
@@ -140,7 +142,8 @@ async def patch_params(ctx: Ctx, sid: SID, body: ParamsPatch) -> dict[str, Any]:
 
 
 @router.post("/api/sessions/{sid}/run", response_model=RunResult, tags=["sessions"])
-async def run_session(ctx: Ctx, sid: SID, body: RunRequest) -> dict[str, Any]:
+async def run_session(ctx: Ctx, request: Request, sid: SID, body: RunRequest) -> dict[str, Any]:
+    check_run(request, ctx, body.duration)
     session = ctx.sessions.get(sid)
     result = await session.apply(parse_command("run_for", {"duration": body.duration}))
     return {"id": session.id, "summary": result.get("summary"), "state": session.info()}
@@ -154,7 +157,9 @@ async def reset_session(ctx: Ctx, sid: SID) -> dict[str, Any]:
 
 
 @router.post("/api/sessions/{sid}/commands", response_model=CommandResult, tags=["sessions"])
-async def send_command(ctx: Ctx, sid: SID, body: CommandRequest) -> dict[str, Any]:
+async def send_command(
+    ctx: Ctx, request: Request, sid: SID, body: CommandRequest
+) -> dict[str, Any]:
     """Any command of the command model: the same a recording's events and the page send."""
     session = ctx.sessions.get(sid)
     try:
@@ -162,6 +167,11 @@ async def send_command(ctx: Ctx, sid: SID, body: CommandRequest) -> dict[str, An
     except ParamError as exc:
         loc = ("body", "payload", exc.name)
         raise ApiError(422, f"payload.{exc.name}: {exc.message}", loc) from exc
+    if isinstance(cmd, RunFor):
+        check_run(request, ctx, cmd.duration)
+    elif isinstance(cmd, Step):
+        cfg = await session.config()
+        check_run(request, ctx, cmd.n * float(cfg.plant.T))
     result = await session.apply(cmd)
     return {"id": session.id, "kind": body.kind, "result": result, "state": session.info()}
 

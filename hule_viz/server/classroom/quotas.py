@@ -1,0 +1,93 @@
+"""What one student may use: run length, recordings, the recordings folder's size, jobs."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hule_viz.server.classroom.refusal import Refusal
+
+__all__ = ["Quotas", "StudentUse", "folder_bytes"]
+
+
+def folder_bytes(path: Path) -> int:
+    """Bytes of the files directly in ``path`` (0 if it does not exist)."""
+    total = 0
+    try:
+        for f in path.iterdir():
+            try:
+                if f.is_file():
+                    total += f.stat().st_size
+            except OSError:
+                continue
+    except OSError:
+        return 0
+    return total
+
+
+@dataclass(frozen=True)
+class Quotas:
+    """A student's limits (the teacher has none).
+
+    Args:
+        run_s: longest run a student may ask for at once (``run``, ``run_for``, ``step``) [s].
+        recordings: recordings a student may have open at once.
+        recordings_mb: the recordings folder's size beyond which no student may start one [MB].
+        jobs: background jobs (Z-width) a student may have queued or running at once.
+        workers: worker processes of a student's Z-width sweep.
+    """
+
+    run_s: float = 30.0
+    recordings: int = 1
+    recordings_mb: float = 500.0
+    jobs: int = 1
+    workers: int = 1
+
+    def check_run(self, duration_s: float) -> None:
+        """Refuse a run longer than :attr:`run_s` (403)."""
+        if duration_s > self.run_s:
+            raise Refusal(
+                403,
+                f"duration: a student's run is at most {self.run_s:g} s at once (asked "
+                f"{duration_s:g} s); the teacher's token has no such limit",
+            )
+
+    def check_folder(self, folder: Path) -> None:
+        """Refuse a new student recording once the folder holds :attr:`recordings_mb` (409)."""
+        used = folder_bytes(folder) / 1e6
+        if used >= self.recordings_mb:
+            raise Refusal(
+                409,
+                f"recording: the recordings folder holds {used:.0f} MB, the classroom's limit "
+                f"is {self.recordings_mb:g} MB; the teacher can delete old recordings",
+            )
+
+
+@dataclass
+class StudentUse:
+    """What students use now: open recordings and jobs, by principal key (thread-safe)."""
+
+    recordings: dict[str, set[str]] = field(default_factory=dict)
+    jobs: dict[str, set[str]] = field(default_factory=dict)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def add(self, kind: str, key: str, item: str) -> None:
+        with self._lock:
+            getattr(self, kind).setdefault(key, set()).add(item)
+
+    def drop(self, kind: str, key: str, item: str) -> None:
+        with self._lock:
+            getattr(self, kind).get(key, set()).discard(item)
+
+    def of(self, kind: str, key: str) -> set[str]:
+        with self._lock:
+            return set(getattr(self, kind).get(key, set()))
+
+    def owner(self, kind: str, item: str) -> str | None:
+        """The key holding ``item`` (None: no student's)."""
+        with self._lock:
+            for key, items in getattr(self, kind).items():
+                if item in items:
+                    return str(key)
+        return None
