@@ -66,7 +66,7 @@ def test_a_good_prediction_needs_few_trials() -> None:
 def test_searcher_records_interval_violations() -> None:
     """Verdicts that contradict the final bracket (from the other criterion's trials) are
     listed; they do not move the bracket."""
-    s = ZwidthSettings(model="paddle").resolved()
+    s = ZwidthSettings().resolved()  # hule7: every trial gives both verdicts
     x = Searcher("damping", 1.0, s)
     x.activate("passive", None)
     x.activate("stable", None)

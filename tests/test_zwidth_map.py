@@ -1,8 +1,9 @@
-"""The page's map searches the criterion it draws only: the same k_max as a sweep of both.
+"""The page's map searches the criterion it draws only: a k_max with the guarantee of a sweep
+of both (a 2 % bracket around the same boundary), in fewer trials; a cached sweep of both
+answers it.
 
-Each criterion's search asks its k_e from its own verdicts (and its start from the previous
-values' results of the same criterion), so a sweep of the passivity criterion alone finds the
-passivity brackets of a sweep of both, trial for trial; and a cached sweep of both answers it.
+In a sweep of both criteria every trial narrows both brackets, so the k_e tried (and k_max
+within its bracket) differ from a sweep of the passivity criterion alone.
 """
 
 from __future__ import annotations
@@ -49,8 +50,10 @@ def test_the_map_criterion_alone_finds_the_brackets_of_both() -> None:
     alone_ex = _Oracle()
     alone = run_sweeps(ZwidthSettings(criteria=MAP_CRITERIA), jobs, executor=alone_ex)
     pts = alone["mass"]["points"]
-    assert [p["k_max"] for p in pts] == [p["k_max"] for p in both]
-    assert [p["k_max_bracket"] for p in pts] == [p["k_max_bracket"] for p in both]
+    for a, b in zip(pts, both, strict=True):
+        k_true = 20000.0 * 0.5 ** a["value"] + 200.0
+        for lo, hi in (a["k_max_bracket"], b["k_max_bracket"]):
+            assert lo < k_true <= hi and hi / lo - 1.0 <= 0.02
     assert all(p["k_max_stable"] is None for p in pts)
     assert sum(p["trials"] for p in pts) < sum(p["trials"] for p in both)
 

@@ -46,6 +46,19 @@ def register(sub: Any) -> None:
         " a safety cut fails it either way (default port)",
     )
     p.add_argument(
+        "--resolution",
+        type=num,
+        default=0.02,
+        help="the search's resolution: each k_max's bracket hi/lo - 1 <= R (default 0.02)",
+    )
+    p.add_argument(
+        "--coarse",
+        type=num,
+        default=0.0,
+        help="coarse to fine: every value first to this resolution (e.g. 0.1), then each"
+        " refined to --resolution (default 0: straight to --resolution)",
+    )
+    p.add_argument(
         "--eps",
         type=num,
         default=None,
@@ -209,9 +222,13 @@ def cli_zwidth(args: argparse.Namespace) -> int:
     element, cfg = sweep_config(args)
     elements = sweep_elements(args, element)
     jobs = {el: parse_values(args.values, el) for el in elements}
+    if not 0.001 <= float(args.resolution) <= 0.5:
+        raise ParamError("resolution", f"{args.resolution:g} out of range [0.001, 0.5]")
     base = ZwidthSettings(
-        eps_fraction=-1.0 if args.eps is None else float(args.eps), energy=str(args.energy)
-    )
+        eps_fraction=-1.0 if args.eps is None else float(args.eps), energy=str(args.energy),
+        rel_tol=float(args.resolution), coarse=float(args.coarse),
+    )  # fmt: skip
+    base.validate()
     s = settings_for_session(cfg, base)
     executor = make_executor(args)
     bar = _Bar(f"zwidth {','.join(elements)}", enabled=not args.json)

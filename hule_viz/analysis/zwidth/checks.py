@@ -2,7 +2,10 @@
 
 Bisection assumes it. For a few values per element (first, last, evenly between) the sweep
 also runs trials at 0.1, 0.3, 0.6, 0.9 and 1.5 x each k_max and reports whether any verdict
-contradicts the bracket (ok above it, or not ok below it).
+contradicts the bracket (ok above it, or not ok below it). Check points within
+:data:`SHARE` of one another are one trial, and one within :data:`SHARE` of a trial the search
+already ran at that value is that trial (:func:`nearby`): a check needs a verdict well below and
+well above each bracket, not at an exact multiple.
 """
 
 from __future__ import annotations
@@ -16,7 +19,10 @@ import numpy as np
 from .settings import K_CAP, ZwidthSettings
 from .trial import TrialResult, run_trial
 
-__all__ = ["check_interval", "interval_ks", "interval_verdict", "pick"]
+__all__ = ["SHARE", "check_interval", "interval_ks", "interval_verdict", "nearby", "pick"]
+
+SHARE = 1.1
+"""Check points within this factor of each other (or of a search trial) share one trial [-]."""
 
 
 def check_interval(
@@ -50,7 +56,21 @@ def interval_ks(k_max: float | None, k_max_stable: float | None, s: ZwidthSettin
             kk = k * f
             if s.k_floor < kk < K_CAP:
                 ks.add(float(np.float64(f"{kk:.6g}")))
-    return sorted(ks)
+    out: list[float] = []
+    for k in sorted(ks):  # the first of points within SHARE of one another
+        if not out or k / out[-1] > SHARE:
+            out.append(k)
+    return out
+
+
+def nearby(k: float, ks: Iterable[float]) -> float | None:
+    """The k_e of ``ks`` [N/m] nearest to ``k`` within :data:`SHARE` (None: none)."""
+    best = None
+    for k2 in ks:
+        r = max(k / k2, k2 / k)
+        if r <= SHARE and (best is None or r < max(k / best, best / k)):
+            best = k2
+    return best
 
 
 def interval_verdict(check: dict[str, Any], point: dict[str, Any]) -> dict[str, Any]:

@@ -17,14 +17,17 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
+import numpy as np
+
 from hule_viz.errors import HuleVizError
 
-from .checks import interval_ks, interval_verdict, pick
+from .checks import interval_ks, interval_verdict, nearby, pick
 from .executor import Executor, LocalExecutor
 from .report import closed_forms, result_dict
-from .search import Searcher, predict
+from .search import Searcher, predict, predicted_step
 from .settings import CRITERIA, ZwidthSettings
-from .trial import TrialResult, decided_early
+from .trial import TrialResult
+from .trial import delivers as trial_delivers
 
 __all__ = ["CancelFlag", "SweepCancelled", "physical", "run_sweeps"]
 
@@ -47,6 +50,14 @@ class SweepCancelled(HuleVizError):
     """The sweep was cancelled through its cancel flag before it finished."""
 
 
+def _coincide(x: Searcher, s: ZwidthSettings) -> bool:
+    """Are ``x``'s passive and stable limits one (within two resolution steps, both > 0)?"""
+    kp, ks = x.k_of("passive"), x.k_of("stable")
+    if not (x.done_c("passive") and x.done_c("stable")) or kp <= 0.0 or ks <= 0.0:
+        return False
+    return max(kp / ks, ks / kp) <= (1.0 + max(x.tol, s.rel_tol)) ** 2
+
+
 def physical(element: str, value: float) -> tuple[str, float]:
     """Trials of every element at value 0 are the same experiment (no element): share them."""
     return ("none", 0.0) if value == 0.0 else (element, value)
@@ -61,6 +72,7 @@ def run_sweeps(
     interval_points: int = 0,
     on_trial: Callable[[TrialResult], None] | None = None,
     on_point: Callable[[str, dict[str, Any]], None] | None = None,
+    on_band: Callable[[str, dict[str, Any]], None] | None = None,
     cancel: CancelFlag | None = None,
     executor: Executor | None = None,
     batch: bool = True,
@@ -71,6 +83,9 @@ def run_sweeps(
     progress: called with the fraction done in [0, 1] after every finished trial; on_trial:
     called with each finished trial; on_point: called with (element, point) when a value's
     search is done (its k_max and k_max_stable final; interval checks may still run);
+    on_band: called with (element, point) each time a value's brackets reach a pass's
+    resolution (coarse to fine, ``s.coarse``: first every value at ``coarse``, then each at
+    ``rel_tol``; the point's ``resolution`` says which; its brackets are the band lo..hi);
     cancel: checked between trials, :class:`SweepCancelled` when set; executor: where trials
     run (default: a :class:`.executor.LocalExecutor` of ``workers`` processes, running lockstep
     batches unless ``batch`` is False; closed here).
@@ -98,6 +113,8 @@ def run_sweeps(
     checks: dict[tuple[str, float], dict[str, Any]] = {}
     known: dict[_Key, TrialResult] = {}  # physical trial -> merged result
     reported: set[int] = set()  # searchers whose point went to on_point
+    banded: set[tuple[int, float]] = set()  # (searcher, resolution) that went to on_band
+    coarse_pass = [s.coarse > s.rel_tol]  # every value is searched to s.coarse first
     runner = executor if executor is not None else LocalExecutor(workers, batch=batch)
     prepare = getattr(runner, "prepare", None)  # start the workers on these settings now
     if prepare is not None:
@@ -120,9 +137,8 @@ def run_sweeps(
     shown = 0.0
 
     def delivers(need: frozenset[str]) -> set[str]:
-        """The verdicts a trial asked for ``need`` gives: both on the hule7 unless it may stop
-        early (:func:`.trial.decided_early`); on the paddle only the experiments asked for."""
-        return set(CRITERIA) if s.model == "hule7" and not decided_early(s, need) else set(need)
+        """The verdicts a trial asked for ``need`` gives (:func:`.trial.delivers`)."""
+        return set(trial_delivers(s, need))
 
     def report() -> None:
         nonlocal shown
@@ -185,12 +201,25 @@ def run_sweeps(
         flying[submit(el, val, k, need, 2)] = (key, delivers(need), [])
 
     def activate(chain: list[Searcher], i: int) -> None:
-        for c in s.criteria:
-            if chain[i].active(c):
-                continue
-            prev = chain[:i]
-            if all(x.done_c(c) for x in prev):
-                chain[i].activate(c, predict([x.k_of(c) for x in prev]))
+        """Start the criteria of value ``i`` whose previous values are done (at the pass's
+        resolution): from the prediction of their results, stepping by the last prediction's
+        error (:func:`.search.predicted_step`); where the previous value's two limits
+        coincided, both from one prediction (their trials are then shared)."""
+        x, prev = chain[i], chain[:i]
+        ready = [c for c in s.criteria if not x.active(c) and all(y.done_c(c) for y in prev)]
+        if not ready:
+            return
+        guess = {c: predict([y.k_of(c) for y in prev]) for c in ready}
+        step = {c: predicted_step([y.prediction_error(c) for y in prev], s.rel_tol)
+                for c in ready}  # fmt: skip
+        if len(ready) == 2 and prev and _coincide(prev[-1], s):
+            p = [guess[c] for c in ready]
+            if all(g is not None and g > 0.0 for g in p):
+                shared = float(np.sqrt(p[0] * p[1]))  # type: ignore[operator]
+                guess = {c: shared for c in ready}
+                step = {c: max(step.values()) for c in ready}
+        for c in ready:
+            x.activate(c, guess[c], step[c] if guess[c] is not None else None)
 
     def feed(x: Searcher) -> None:
         while True:
@@ -207,16 +236,20 @@ def run_sweeps(
             if not progressed:
                 break
         key = (x.element, x.value)
-        if x.done and on_point is not None and id(x) not in reported:
+        if x.done and on_band is not None and (id(x), x.tol) not in banded:
+            banded.add((id(x), x.tol))
+            on_band(x.element, {**x.result(), "resolution": x.tol})
+        if x.final and on_point is not None and id(x) not in reported:
             reported.add(id(x))
             on_point(x.element, x.result())
-        if x.done and x.value in check_values[x.element] and key not in checks:
+        if x.final and x.value in check_values[x.element] and key not in checks:
             res = x.result()
             checks[key] = {"value": x.value, "trials": {}, "missing": set()}
             for k in interval_ks(res["k_max"], res["k_max_stable"], s):
-                have = x.trials.get(k)
-                if have is not None and None not in (have.passive, have.stable):
-                    checks[key]["trials"][k] = have
+                both = [k2 for k2 in x.trials if None not in (x.verdict(k2, c) for c in CRITERIA)]
+                near = nearby(k, both)  # a search trial close enough serves the check
+                if near is not None:
+                    checks[key]["trials"][near] = x.trials[near]
                     continue
                 r = ask(key, x.element, x.value, k, frozenset(CRITERIA))
                 if r is None:
@@ -226,6 +259,10 @@ def run_sweeps(
 
     def advance_all() -> None:
         wanted.clear()
+        if coarse_pass[0] and all(x.done for x in searchers):
+            coarse_pass[0] = False  # every value at the coarse resolution: refine them all
+            for x in searchers:
+                x.refine()
         for chain in chains.values():
             for i, x in enumerate(chain):
                 activate(chain, i)

@@ -46,7 +46,7 @@ ELEMENT_PARAM: dict[str, tuple[str, str]] = {
 K_CAP = 1e5
 """Largest k_e searched [N/m] (the upper end of the k_e parameter range)."""
 
-SEARCH_VERSION = 3
+SEARCH_VERSION = 4
 """Version of the search (bracketing, bisection, prediction), part of the cache key: bump it
 when a change to :mod:`.search` or :mod:`.scheduler` changes which k_e are tried."""
 
@@ -90,7 +90,10 @@ class ZwidthSettings:
     motion) or ``measured`` (E_meas, the measured penetration and the commanded force: what the
     device's own passivity observer sees). A trial with a safety cut fails it either way."""
     rel_tol: float = 0.02
-    """Bisection resolution: k_bad / k_ok - 1 <= rel_tol [-]."""
+    """Bisection resolution: k_bad / k_ok - 1 <= rel_tol [-] (``--resolution``)."""
+    coarse: float = 0.0
+    """Coarse-to-fine: every value is first searched to this resolution [-], then each is
+    refined to ``rel_tol`` (0: straight to ``rel_tol``)."""
     k_start: float = 1000.0
     """First k_e tried for every value [N/m]."""
     k_floor: float = 10.0
@@ -135,6 +138,10 @@ class ZwidthSettings:
             raise ParamError("energy", f"must be one of {', '.join(ENERGIES)}; got {self.energy!r}")
         if not (0.001 <= self.rel_tol <= 0.5):
             raise ParamError("rel_tol", f"{self.rel_tol:g} out of range [0.001, 0.5]")
+        if self.coarse != 0.0 and not (self.rel_tol < self.coarse <= 0.5):
+            raise ParamError(
+                "coarse", f"{self.coarse:g} must be 0 or in ({self.rel_tol:g}, 0.5] (rel_tol, 0.5]"
+            )
         if not (self.k_floor < self.k_start <= K_CAP):
             raise ParamError("k_start", f"must be in ({self.k_floor:g}, {K_CAP:g}] N/m")
         if not self.criteria or not set(self.criteria) <= set(CRITERIA):

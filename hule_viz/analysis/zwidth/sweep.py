@@ -48,6 +48,7 @@ def run_zwidth(
     settings: ZwidthSettings | None = None,
     on_trial: Callable[[TrialResult], None] | None = None,
     on_point: PointCallback | None = None,
+    on_band: Callable[[dict[str, Any]], None] | None = None,
     cancel: CancelFlag | None = None,
     executor: Executor | None = None,
     cache_dir: Path | None = None,
@@ -60,11 +61,14 @@ def run_zwidth(
     [Ns/m]; None = the paper's grid); t_f: approach duration [s]; workers: processes;
     progress: called with the fraction done in [0, 1] after every finished trial; on_trial:
     each finished trial; on_point: (value, k_max, k_max_stable) as each value's search ends
-    (all points at once on a cache hit); cancel: a flag (``threading.Event``) checked between
-    trials (raises :class:`.scheduler.SweepCancelled`); executor: where trials run (default:
-    a local pool of ``workers``, in lockstep batches unless ``batch`` is False: the same
-    results); cache_dir: the cache folder read first and written (default: the writable
-    cache, :mod:`.cache`); lookahead: look-ahead depth (:func:`.scheduler.run_sweeps`).
+    (all points at once on a cache hit); on_band: each value's point (its brackets, the band
+    lo..hi of each criterion, and ``resolution``) as it reaches each pass's resolution (coarse to
+    fine, ``settings.coarse``; a cache hit's points at their final resolution); cancel: a flag
+    (``threading.Event``) checked between trials (raises :class:`.scheduler.SweepCancelled`);
+    executor: where trials run (default: a local pool of ``workers``, in lockstep batches
+    unless ``batch`` is False: the same results); cache_dir: the cache folder read first and
+    written (default: the writable cache, :mod:`.cache`); lookahead: look-ahead depth
+    (:func:`.scheduler.run_sweeps`).
 
     Raises:
         ParamError: a bad element, model, value list or t_f.
@@ -74,10 +78,15 @@ def run_zwidth(
         assert on_point is not None
         on_point(value, k, ks)
 
+    def band(_element: str, p: dict[str, Any]) -> None:
+        assert on_band is not None
+        on_band(p)
+
     return run_zwidth_many(
         {element: values}, model, t_f, workers, progress, controller=controller,
         use_cache=use_cache, interval_points=interval_points, settings=settings,
-        on_trial=on_trial, on_point=None if on_point is None else point, cancel=cancel,
+        on_trial=on_trial, on_point=None if on_point is None else point,
+        on_band=None if on_band is None else band, cancel=cancel,
         executor=executor, cache_dir=cache_dir, batch=batch, lookahead=lookahead,
     )[element]  # fmt: skip
 
@@ -95,6 +104,7 @@ def run_zwidth_many(
     settings: ZwidthSettings | None = None,
     on_trial: Callable[[TrialResult], None] | None = None,
     on_point: Callable[[str, float, float | None, float | None], None] | None = None,
+    on_band: Callable[[str, dict[str, Any]], None] | None = None,
     cancel: CancelFlag | None = None,
     executor: Executor | None = None,
     cache_dir: Path | None = None,
@@ -105,7 +115,8 @@ def run_zwidth_many(
     one sweep: one pool of workers, and the value 0 searched once (it is the same experiment
     for every element). Each element is cached under its own key, the key (and the points) of
     :func:`run_zwidth` of that element alone; the ones found there are not recomputed.
-    on_point: (element, value, k_max, k_max_stable). Returns element -> result.
+    on_point: (element, value, k_max, k_max_stable); on_band: (element, point) at each pass's
+    resolution. Returns element -> result.
     """
     if not elements:
         raise ParamError("element", "no element to sweep")
@@ -147,6 +158,9 @@ def run_zwidth_many(
         if on_point is not None:
             for p in hit["points"]:
                 on_point(el, float(p["value"]), p.get("k_max"), p.get("k_max_stable"))
+        if on_band is not None:
+            for p in hit["points"]:
+                on_band(el, {**p, "resolution": p.get("resolution", hit.get("resolution"))})
         out[el] = hit
     todo = {el: vals for el, vals in jobs.items() if el not in out}
     if todo:
@@ -157,8 +171,8 @@ def run_zwidth_many(
 
         computed = run_sweeps(
             s, todo, workers=workers, progress=progress, interval_points=interval_points,
-            on_trial=on_trial, on_point=None if on_point is None else point, cancel=cancel,
-            executor=executor, batch=batch, lookahead=lookahead,
+            on_trial=on_trial, on_point=None if on_point is None else point, on_band=on_band,
+            cancel=cancel, executor=executor, batch=batch, lookahead=lookahead,
         )  # fmt: skip
         for el, result in computed.items():
             result["cache"] = "miss"

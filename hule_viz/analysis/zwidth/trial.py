@@ -41,6 +41,7 @@ __all__ = [
     "apply_element",
     "branch_memo",
     "decided_early",
+    "delivers",
     "passive_verdict",
     "precontact_session",
     "run_trial",
@@ -290,6 +291,14 @@ def decided_early(s: ZwidthSettings, need: frozenset[str]) -> bool:
         and s.eps_fraction == 0.0
         and s.energy == "port"
     )
+
+
+def delivers(s: ZwidthSettings, need: frozenset[str]) -> frozenset[str]:
+    """The verdicts a trial asked for ``need`` gives: both on the hule7 unless it may stop early
+    (:func:`decided_early`); on the paddle only the experiments asked for."""
+    if s.model == "hule7" and not decided_early(s, need):
+        return frozenset(("passive", "stable"))
+    return frozenset(need)
 
 
 def _run_until_not_passive(session: Any, chunk: int = 10) -> dict[str, Any]:
