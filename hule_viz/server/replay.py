@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from hule_viz.recording.format import utc_now
+from hule_viz.recording.format import SUFFIX, utc_now
 from hule_viz.recording.header import make_header
 from hule_viz.recording.mcapfmt import McapWriter
 from hule_viz.recording.writers import resolve_path
@@ -50,9 +50,11 @@ class ReplayWindow:
 
     ``layout`` what the rows are; ``rows`` the trace rows (k, columns); ``qpos`` the joint
     positions (k, nq); ``E_min`` and ``E_meas_min`` [J] the running minima of the port and
-    measured energies since the last reset; ``state`` the published state at the capture
-    (eps, the safety cut's reason, a divergence); ``reason`` why it was taken; ``config`` the
-    session's configuration (:meth:`LiveRuntime.config`).
+    measured energies since the last reset, ``eps`` and ``eps_meas`` [J] their tolerances at
+    each row (max(eps_min, eps_fraction x the peak spring energy 0.5 k_e delta^2 so far), on
+    the true and on the measured penetration, as the session computes them); ``state`` the
+    published state at the capture (the safety cut's reason, a divergence); ``reason`` why it
+    was taken; ``config`` the session's configuration (:meth:`LiveRuntime.config`).
     """
 
     layout: Layout
@@ -60,6 +62,8 @@ class ReplayWindow:
     qpos: np.ndarray
     E_min: np.ndarray
     E_meas_min: np.ndarray
+    eps: np.ndarray
+    eps_meas: np.ndarray
     state: dict[str, Any]
     reason: str
     config: Any
@@ -88,16 +92,21 @@ class ReplayWindow:
         if stop - start < 2:
             return None
         lo = int(np.searchsorted(full[:, 0], t[start] - 0.25 * rt.T))
-        mins = []
-        for name in ("E_c", "E_meas"):
-            e = _col(cols, full, name, np.nan) if name in cols else _col(cols, full, "E_c")
-            m = np.fmin.accumulate(np.minimum(e, 0.0))
-            mins.append(m[lo : lo + stop - start])
-        if len(mins[0]) != stop - start:
+        cfg = rt.config()
+        env = cfg.env
+        running = []
+        for energy, depth in (("E_c", "delta_true"), ("E_meas", "delta")):
+            e = _col(cols, full, energy if energy in cols else "E_c")
+            d = np.maximum(_col(cols, full, depth), 0.0)
+            peak = np.maximum.accumulate(0.5 * env.k_e * d * d)
+            eps = np.maximum(env.eps_min, env.eps_fraction * peak)
+            running += [np.minimum.accumulate(np.minimum(e, 0.0))[lo : lo + stop - start],
+                        eps[lo : lo + stop - start]]  # fmt: skip
+        if len(running[0]) != stop - start:
             return None
         return cls(
-            layout, rows[start:stop].copy(), qpos[start:stop].copy(), mins[0], mins[1],
-            dict(rt.published), reason, rt.config(),
+            layout, rows[start:stop].copy(), qpos[start:stop].copy(), running[0], running[2],
+            running[1], running[3], dict(rt.published), reason, cfg,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ reading
@@ -177,9 +186,7 @@ class ReplayWindow:
         """The state at simulated time ``t`` [s] as the light and the wall colour read it
         (:func:`hule_viz.session.session_status`'s energy, cut and divergence keys)."""
         i = self.index(t)
-        st = self.state
-        eps = float(st.get("eps", 0.0))
-        eps_meas = float(st.get("eps_meas", eps))
+        eps, eps_meas = float(self.eps[i]), float(self.eps_meas[i])
         e_c = float(self.column("E_c")[i])
         e_meas = float(self.column("E_meas")[i]) if "E_meas" in self.columns else e_c
         diverged, why = self._diverged_at(i)
@@ -195,14 +202,16 @@ class ReplayWindow:
     # ------------------------------------------------------------------ export
     def export(self, directory: str | Path, path: str | Path | None = None) -> Path:
         """Write the window as a recording (``.mcap``) in ``directory`` (``path``: a name; None:
-        ``replay-<start>-<end>s-<UTC stamp>.mcap``); returns its path.
+        ``replay-<start>-<end>s-<UTC stamp>.mcap``, the decimal points written "p");
+        returns its path.
 
         Raises:
             RecordingError: the file could not be written.
         """
         if path is None:
             stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-            path = f"replay-{self.t_start:.3f}-{self.t_end:.3f}s-{stamp}"
+            span = f"{self.t_start:.3f}-{self.t_end:.3f}s".replace(".", "p")
+            path = f"replay-{span}-{stamp}{SUFFIX}"
         final = resolve_path(Path(directory), path)
         trace = Trace(self.layout.channels, capacity=1)
         header = make_header(self.config, trace, self.t_start, source="page", decimate=1,

@@ -70,6 +70,13 @@ LABELS = {
 """The labels of the folder's controls (what a person, or a browser test, looks for)."""
 
 
+def _set(handle: Any, prop: str, value: Any) -> None:
+    """Set a GUI property only when it changes (each assignment is a message to every
+    browser, and re-renders the element: a button under a pointer would never hold still)."""
+    if getattr(handle, prop) != value:
+        setattr(handle, prop, value)
+
+
 def _axes(ylabel: str) -> tuple[uplot.Axis, uplot.Axis]:
     return ({"label": "t [s]"}, {"label": ylabel, "size": 56})
 
@@ -196,7 +203,7 @@ class ReplayPanel:
         s.max = window.t_end
         s.value = min(max(at, window.t_start), window.t_end)
         for h in (self.sl_t, self.bg, self.b_export, self.plot_f, self.plot_E):
-            h.visible = True
+            _set(h, "visible", True)
         scales: dict[str, uplot.Scale] = {"x": {"time": False, "range": (window.t_start,
                                                                        window.t_end)}}  # fmt: skip
         self.plot_f.scales = scales
@@ -259,8 +266,8 @@ class ReplayPanel:
             self.window = None
             self.playing = False
         for h in (self.sl_t, self.bg, self.b_export, self.plot_f, self.plot_E):
-            h.visible = False
-        self.md_state.content = " "
+            _set(h, "visible", False)
+        _set(self.md_state, "content", " ")
 
     def _on_control(self, event: Any) -> None:
         value = str(self.bg.value)
@@ -319,8 +326,12 @@ class ReplayPanel:
                 if len(onsets):
                     self.event = ("contact", float(rows[onsets[-1], 0]))
         ev = self.event
-        self.b_event.visible = ev is not None
-        self.md_event.content = " " if ev is None else f"Latest: {ev[0]} at t = {ev[1]:.3f} s."
+        _set(self.b_event, "visible", ev is not None)
+        _set(
+            self.md_event,
+            "content",
+            " " if ev is None else f"Latest: {ev[0]} at t = {ev[1]:.3f} s.",
+        )
 
     def update(self) -> np.ndarray | None:
         """Redraw the slider, the readout and the plots (viewer thread, at the trace rate);
@@ -336,7 +347,7 @@ class ReplayPanel:
         st = w.status(t)
         mode = f"playing at {speed:g}x" if playing else "paused"
         cut = st["safety_cut"]
-        self.md_state.content = (
+        text = (
             f"**Replay** ({mode}) of {w.reason}: t = {w.t[i]:.3f} s of "
             f"[{w.t_start:.3f}, {w.t_end:.3f}] s; f_c = {w.column('f_c')[i]:.1f} N, "
             f"E_meas = {st['E_meas'] * 1e3:.3f} mJ, E_c = {st['E_c'] * 1e3:.3f} mJ"
@@ -344,6 +355,7 @@ class ReplayPanel:
             + ". The session runs on live."
             + (f" Exported to `{self.exported}`." if self.exported else "")
         )
+        _set(self.md_state, "content", text)
         if i != self._plotted:
             self._plot(w, i)
         x = np.stack([w.column(f"x{k}")[: i + 1] for k in range(3)], axis=1)
@@ -358,8 +370,8 @@ class ReplayPanel:
         if len(sel) < 2:
             sel = np.array([0, min(1, len(w.rows) - 1)])
         t = w.t[sel]
-        eps = -1e3 * float(w.state.get("eps_meas", w.state.get("eps", 0.0)))
+        eps = -1e3 * w.eps_meas[sel]
         e_c = 1e3 * w.column("E_c")[sel]
         e_meas = 1e3 * w.column("E_meas")[sel] if "E_meas" in w.columns else e_c
         self.plot_f.data = (t, w.column("f_c")[sel])
-        self.plot_E.data = (t, e_meas, e_c, np.full_like(t, eps))
+        self.plot_E.data = (t, e_meas, e_c, eps)
