@@ -236,9 +236,7 @@ def run_sweeps(
             if not progressed:
                 break
         key = (x.element, x.value)
-        if x.done and on_band is not None and (id(x), x.tol) not in banded:
-            banded.add((id(x), x.tol))
-            on_band(x.element, {**x.result(), "resolution": x.tol})
+        band(x)
         if x.final and on_point is not None and id(x) not in reported:
             reported.add(id(x))
             on_point(x.element, x.result())
@@ -257,11 +255,18 @@ def run_sweeps(
                 else:
                     checks[key]["trials"][k] = r
 
+    def band(x: Searcher) -> None:
+        """on_band once per value and resolution, when its brackets reach it."""
+        if x.done and on_band is not None and (id(x), x.tol) not in banded:
+            banded.add((id(x), x.tol))
+            on_band(x.element, {**x.result(), "resolution": x.tol})
+
     def advance_all() -> None:
         wanted.clear()
         if coarse_pass[0] and all(x.done for x in searchers):
             coarse_pass[0] = False  # every value at the coarse resolution: refine them all
             for x in searchers:
+                band(x)
                 x.refine()
         for chain in chains.values():
             for i, x in enumerate(chain):

@@ -57,9 +57,10 @@ CRITERIA = ("passive", "stable")
 """The two verdicts a trial can give (E_c test, eq. 27; settled contact)."""
 
 MAP_CRITERIA: tuple[str, ...] = ("passive",)
-"""What the web page's map searches: it draws k_max (the E_c test, eq. 27) alone. Each
-criterion's search asks its k_e from its own verdicts only, so k_max is the same as in a sweep of
-both criteria (whose cached result also serves the map: :func:`.sweep.run_zwidth_many`)."""
+"""What the web page's map searches: it draws k_max (the E_c test, eq. 27) alone. Its k_max has
+the guarantee of a sweep of both criteria (a bracket hi/lo - 1 <= rel_tol around the same
+boundary), whose cached result also serves the map (:func:`.sweep.run_zwidth_many`); in a sweep
+of both every trial narrows both brackets, so the k_e tried differ."""
 
 
 def default_controller(model: str = "hule7") -> str:

@@ -145,8 +145,8 @@ def run_zwidth_many(
     for el in jobs:
         hit = cache_load(keys[el], write_dir=cache_dir) if use_cache else None
         if hit is None and use_cache and s.criteria != CRITERIA:
-            # a sweep of both criteria holds this one's points: each criterion's search asks
-            # its k_e from its own verdicts only (``tests/test_zwidth_map.py``)
+            # a sweep of both criteria holds this one's points: brackets of the same
+            # resolution around the same boundaries (``tests/test_zwidth_map.py``)
             hit = cache_load(params_key(both, el, jobs[el]), write_dir=cache_dir)
         if hit is None:
             continue
