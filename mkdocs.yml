@@ -42,6 +42,7 @@ nav:
   - Your own controller: controllers.md
   - Theory: theory.md
   - The device: device.md
+  - A real device (port): device_port.md
   - Judged against the paper: judged.md
   - Z-width: zwidth.md
   - VDC: vdc.md

@@ -101,6 +101,14 @@ def test_no_measurement_log_phrases_in_the_repository() -> None:
     assert found == PENDING, f"with a banned phrase: {sorted(found)}; expected {sorted(PENDING)}"
 
 
+def test_every_docs_page_is_in_the_site_navigation() -> None:
+    nav = set(re.findall(r"^\s+- [^:]+: (\S+\.md)$", (ROOT / "mkdocs.yml").read_text(), re.M))
+    pages = {p.name for p in (ROOT / "docs").glob("*.md")}
+    assert pages == nav, (
+        f"pages not in mkdocs.yml's nav: {sorted(pages - nav)}; gone: {sorted(nav - pages)}"
+    )
+
+
 @pytest.mark.slow
 def test_the_docs_site_builds_strictly(tmp_path: Path) -> None:
     proc = subprocess.run(
