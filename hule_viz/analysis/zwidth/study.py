@@ -13,8 +13,8 @@ A study file (TOML or JSON) names the element(s), their values, fixed settings a
     plant = ["ideal", "able"]
     delay = [0, 1, 2]
     "plant.tau_a" = [0.0, 3e-4]          # a plant field (hule-viz plant --json lists them)
-    [search]                             # optional: rel_tol, eps_fraction, eps_min, k_start,
-    rel_tol = 0.05                       # criteria, checks
+    [search]                             # optional: rel_tol, coarse, energy, eps_fraction,
+    rel_tol = 0.05                       # eps_min, k_start, criteria, checks
 
 Settings are the names of the parameter table (:data:`hule_viz.params.TABLE`: K_d, B_d,
 gamma, t_f, t_reg, controller, model, plant, delay, counts_per_rev, ...) and ``plant.<field>``;
@@ -51,7 +51,9 @@ __all__ = ["Study", "load_study", "parse_study", "run_study", "write_study"]
 log = logging.getLogger(__name__)
 
 _KEYS = ("name", "element", "elements", "values", "design", "base", "grid", "search")
-_SEARCH = ("rel_tol", "eps_fraction", "eps_min", "k_start", "criteria", "checks")
+_SEARCH = (
+    "rel_tol", "coarse", "energy", "eps_fraction", "eps_min", "k_start", "criteria", "checks",
+)  # fmt: skip
 _REFUSED = (*PER_TRIAL, "scenario", "plant_set")
 
 
@@ -194,7 +196,7 @@ def _search(raw: Mapping[str, Any]) -> tuple[ZwidthSettings, int]:
     kw = {k: v for k, v in raw.items() if k != "checks"}
     if "criteria" in kw:
         kw["criteria"] = tuple(kw["criteria"])
-    for k in ("rel_tol", "eps_fraction", "eps_min", "k_start"):
+    for k in ("rel_tol", "coarse", "eps_fraction", "eps_min", "k_start"):
         if k in kw and (not isinstance(kw[k], (int, float)) or not math.isfinite(kw[k])):
             raise ParamError(f"search.{k}", f"must be a finite number; got {kw[k]!r}")
     s = ZwidthSettings(**kw)
