@@ -16,6 +16,11 @@ def register(sub: Any) -> None:
     """Add the ``compare`` command to the sub-parsers ``sub``."""
     p = sub.add_parser("compare", help="Table I: controllers on the square path")
     p.add_argument("--out", help="write Markdown (.md) or JSON (.json) here")
+    p.add_argument(
+        "--controllers",
+        help="comma-separated controllers to compare (default: the four of Table I; "
+        "hule-viz controllers lists every registered one)",
+    )
     add_plant_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_compare)
@@ -23,9 +28,13 @@ def register(sub: Any) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the table, print it, optionally save it (Markdown or JSON by the suffix)."""
-    from hule_viz.analysis.compare import compare, markdown  # the sessions: when run only
+    from hule_viz.analysis.compare import CONTROLLERS, compare, markdown  # when run only
+    from hule_viz.params import validate_param
 
-    result = compare(plant=plant_config(args))
+    names = tuple(args.controllers.split(",")) if args.controllers else CONTROLLERS
+    for name in names:
+        validate_param("controller", name)  # exit 2 naming the valid controllers
+    result = compare(names, plant=plant_config(args))
     text = markdown(result)
     if args.out:
         path = Path(args.out)

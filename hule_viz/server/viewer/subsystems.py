@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from hule_viz.control.telemetry import channel_names
+from hule_viz.control.telemetry import BUILTIN_CHANNELS, channel_doc, channel_names
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.scene import MujocoScene
 
@@ -246,6 +246,9 @@ class SubsystemsPanel:
                 + f"<div style='color:#555'>full bar = {scale:g} {unit}</div></div>"
             )  # fmt: skip
             return
+        if controller not in BUILTIN_CHANNELS and names and all(c in self._ix for c in names):
+            self._plugin(controller, names, recent)  # a registered plug-in's own channels
+            return
         self.html_flows.content = (
             "<div style='font-size:12px'>This panel is VDC's: the running controller, "
             f"<b>{html.escape(controller)}</b>, has no subsystems or virtual power flows"
@@ -256,4 +259,22 @@ class SubsystemsPanel:
                 if names else ""
             )
             + ". Choose vdc in the controller menu to see the flows.</div>"
+        )  # fmt: skip
+
+    def _plugin(self, controller: str, names: list[str], recent: np.ndarray) -> None:
+        """A bar per trace channel of a plug-in controller (its own names, units and docs)."""
+        doc = channel_doc(controller, self.n)
+        units = [d[1 : d.index("]")] if d.startswith("[") and "]" in d else "" for d in
+                 (doc.get(c, "") for c in names)]  # fmt: skip
+        if not len(recent):
+            self.html_flows.content = "<div>No steps yet: press Play.</div>"
+            return
+        vals = np.array([self._col(recent, c).mean() for c in names])
+        scale = nice_scale(float(np.abs(vals).max()), 1e-3)
+        bars = [_bar(html.escape(c), float(v), scale, html.escape(u), doc.get(c, ""))
+                for c, v, u in zip(names, vals, units, strict=True)]  # fmt: skip
+        self.html_flows.content = (
+            f"<div style='font-size:12px'><b>{html.escape(controller)}: its trace channels, "
+            f"averaged over the last {AVERAGE_S:g} s</b>" + "".join(bars)
+            + f"<div style='color:#555'>full bar = {scale:g} (each in its unit)</div></div>"
         )  # fmt: skip
