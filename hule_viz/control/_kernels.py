@@ -1,8 +1,8 @@
 """Compiled inner loops of the VDC controller (numba), same mathematics as the numpy code.
 
-At 1 kHz over 7 links the numpy formulation of :mod:`hule_viz.control.vdc` pays ~2 us of
-interpreter overhead per array operation; these kernels do the same arithmetic in one compiled
-call. ``tests/test_vdc.py`` checks them against the numpy reference to rounding level.
+At 1 kHz over 7 links the numpy formulation of :mod:`hule_viz.control.vdc` pays the
+interpreter's overhead on every array operation; these kernels do the same arithmetic in one
+compiled call. ``tests/test_vdc.py`` checks them against the numpy reference to rounding level.
 If numba is not importable, ``AVAILABLE`` is False and the numpy path is used.
 
 The kernels that return arrays have ``*_into`` twins writing into the caller's arrays, whose

@@ -281,8 +281,8 @@ def nal_step(L_hat: ArrayLike, S: ArrayLike, dt: float, gamma: float) -> FloatAr
 
 
 class AdaptationDiverged(HuleVizError, ValueError, FloatingPointError):
-    """A NAL step that cannot be taken (kept for callers that catch it; :meth:`step` no longer
-    raises it: an over/underflowing step is skipped and counted in ``clipped``)."""
+    """A NAL step that cannot be taken. :meth:`NaturalAdaptation.step` does not raise it: an
+    over/underflowing step is skipped and counted in ``clipped``."""
 
 
 # ---------------------------------------------------------------------------------------------

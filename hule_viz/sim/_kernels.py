@@ -1,8 +1,8 @@
 """Compiled per-sample bookkeeping of the sampled-data plant (numba), one call per stage.
 
 At 1 kHz the plant's own work (quantize 7 encoders, delay, difference, filter, read the grip
-force, saturate and check the torques, bound the speeds) is a dozen small numpy operations of
-1-2 us interpreter overhead each. These kernels do the same arithmetic in one call per stage;
+force, saturate and check the torques, bound the speeds) is a dozen small numpy operations,
+each with its interpreter overhead. These kernels do the same arithmetic in one call per stage;
 ``tests/test_kernels.py`` checks them against the plain numpy formulation.
 """
 

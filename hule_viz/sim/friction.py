@@ -190,7 +190,7 @@ def _cached_or_compiled(off: dict[str, int]) -> Any:
 
 
 def _interpreted(off: dict[str, int]) -> Any:
-    """The same callback in Python (no numba): about 10 us a call instead of 0.1 us."""
+    """The same callback in Python (no numba): the same numbers, interpreted."""
     dbl = ctypes.POINTER(ctypes.c_double)
 
     def view(addr: int, k: int) -> np.ndarray:

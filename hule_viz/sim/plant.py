@@ -221,7 +221,7 @@ class Plant:
         mujoco.mj_forward(self.m, self.d)
 
     def _init_limit_guard(self) -> None:
-        """Joint limits as MuJoCo constraints only where they can act (exact, ~25 % faster).
+        """Joint limits as MuJoCo constraints only where they can act (the same trajectory).
 
         MuJoCo's limit constraint is active only once a joint reaches its range (margin 0), but
         the constraint pipeline runs at every physics step even with nothing active. At the
