@@ -82,3 +82,26 @@ def test_a_ringing_transmission_is_not_cut_for_speed() -> None:
     m = round(SPEED_WINDOW / T)
     assert (np.abs(q[m:] - q[:-m]) / (m * T)).max() < 5.0
     assert s.safety_cut is None or "rad/s" not in s.safety_cut["reason"]
+
+
+def _run_json(argv: list[str], capsys: object) -> dict:
+    import json
+
+    from hule_viz.cli import main
+
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])  # type: ignore[attr-defined]
+
+
+def test_the_issues_command_on_able_and_ideal(capsys: object) -> None:
+    """`hule-viz run --scenario wall --tf 5 --ke 2500 --element none --plant able --json`:
+    E_meas_min < 0, no divergence, a safety cut with its reason; on ideal passive on both."""
+    argv = ["run", "--scenario", "wall", "--tf", "5", "--ke", "2500", "--element", "none",
+            "--json"]  # fmt: skip
+    able = _run_json([*argv, "--plant", "able"], capsys)
+    assert able["E_meas_min"] < 0.0 and not able["passive_measured"]
+    assert able["diverged"] is False
+    assert able["safety_cut"]["reason"] and able["safety_cut"]["t"] > 3.2
+    ideal = _run_json([*argv, "--plant", "ideal"], capsys)
+    assert ideal["passive"] and ideal["passive_measured"] and ideal["safety_cut"] is None
+    assert ideal["E_meas_end"] > 0.0 and ideal["E_c_end"] > 0.0
