@@ -9,8 +9,9 @@ Prints:
 - the round trip [ms] p50 / p99 over a pty and over UDP loopback, and over UDP with 4 ms of
   injected device -> host delay (``hule-viz device test``'s probe: idle frames, no force);
 - the firmware watchdog's cut time over the pty, in trials: in device time (the tick that took
-  in the last host frame to the first report with the force cut) and on the host's clock (the
-  last frame's write to the arrival of that report, which adds the link's one-way latency);
+  in the last host frame, as the reports give it, to the first report with the force cut) and
+  on the host's clock (that frame's write to the arrival of the cut report, which adds the
+  link's latency both ways and the wait for the device's tick);
 - the stable wall stiffness against the link's delay (lock-step, exact) and the closed form
   K < (b + B) / (T (1/2 + d)), hand mode at 0, 1, 2, 4 ms and local mode;
 - the live loop's tick lateness [ms] (median, p99, max) with the simulated device attached in
@@ -58,24 +59,25 @@ def watchdog_cuts(trials: int) -> dict[str, Any]:
         fd = dev.transport.fileno()
         try:
             for _ in range(trials):
-                seen = []
+                seen, sent_at = [], {}
                 t_end = time.monotonic() + 0.1
                 while time.monotonic() < t_end:  # 0.05 N: below the contact force, no fault
                     dev.command(0.05)
-                    t_sent = time.monotonic()  # the last frame's write
+                    sent_at[dev.seq] = time.monotonic()
                     select.select([fd], [], [], 1e-3)
                     seen += dev.poll()
-                last = dev.seq
-                t_end = t_sent + 0.05
-                cut = None
-                while time.monotonic() < t_end and cut is None:
+                t_end = time.monotonic() + 0.05
+                while time.monotonic() < t_end:
                     select.select([fd], [], [], 1e-3)
                     seen += dev.poll()
-                    cut = next((s for s in seen if s.echo_seq == last and s.cut), None)
-                took = [s for s in seen if s.echo_seq == last]  # took[0]: the take-in tick
-                if cut is not None and took and took[0].rx_age_s == 0.0:
-                    dev_ms.append(1e3 * (cut.t_device - took[0].t_device))
-                    host_ms.append(1e3 * (cut.t_host - t_sent))
+                last = seen[-1].echo_seq  # the last host frame the device took in
+                took = [s for s in seen if s.echo_seq == last]
+                cut = next((s for s in took if s.cut), None)
+                if cut is None or last not in sent_at:
+                    continue
+                t_in = took[0].t_device - took[0].rx_age_s  # its take-in, device time
+                dev_ms.append(1e3 * (cut.t_device - t_in))
+                host_ms.append(1e3 * (cut.t_host - sent_at[last]))
         finally:
             dev.close()
     d, h = np.asarray(dev_ms), np.asarray(host_ms)
@@ -98,10 +100,9 @@ def live_lateness(seconds: float, with_device: bool) -> dict[str, Any]:
         link = DeviceLink(connect(sim.url))
         link.attach(session)
         step = session.step
-        perf = time.perf_counter
 
         def stepped() -> bool:
-            link.step(session, perf())
+            link.step(session)
             return step()
 
         session.step = stepped  # type: ignore[method-assign]

@@ -102,10 +102,8 @@ def test_hand_mode_through_the_adapter(service: tuple[FakeService, str]) -> None
     assert st["connected"] and st["url"] == url
     link = port.link
     assert isinstance(link, DeviceLink)
-    t = 0.0
     for _ in range(300):
-        t += T
-        port.step(session, t)
+        port.step(session)  # the device's clock
         session.step()
         threading.Event().wait(2e-4)
     assert port.state()["received"] > 100

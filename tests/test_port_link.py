@@ -71,29 +71,34 @@ def test_watchdog_cuts_within_3_ms_in_device_time() -> None:
         dev = connect(sim.url)
         try:
             states = run_for(dev, 0.15, 0.05)  # below the contact force: a cut, not a fault
-            last = dev.seq
             states += run_for(dev, 0.05, None)
         finally:
             dev.close()
+    last = states[-1].echo_seq  # the last host frame the device took in
     took = [s for s in states if s.echo_seq == last]
-    assert took, "the last frame never reached the device"
-    t_in = took[0].t_device  # the tick that took in the last frame
-    assert took[0].rx_age_s == 0.0 and not took[0].cut
+    assert took and dev.seq - last < 5  # one of the very last frames sent
+    # each report says how long before it the device took that frame in (in its ticks)
+    t_in = took[0].t_device - took[0].rx_age_s
+    assert all(s.t_device - s.rx_age_s == pytest.approx(t_in) for s in took)
     cuts = [s for s in took if s.cut]
     assert cuts and cuts[0].force == 0.0
     assert cuts[0].t_device - t_in <= 3e-3 + 1e-9
+    held = [s for s in took if s.t_device < cuts[0].t_device]
+    assert all(s.force != 0.0 for s in held)  # the force was on until the cut
     assert all(s.force == 0.0 for s in took if s.t_device >= cuts[0].t_device)
     assert cuts[0].fault == 0
 
 
 def test_stall_in_contact_latches_a_fault_on_both_sides() -> None:
-    with SimulatedDevice(transport="pty", stall_at=0.6, stall_ms=150.0) as sim:
+    with SimulatedDevice(transport="pty", stall_at=0.6, stall_ms=400.0) as sim:
         dev = connect(sim.url)
-        # late ticks of this test's own loop must not hide the contact: late_tick_s is wide
-        safety = Safety(dev.spec(), SafetyConfig(ramp_s=0.0, slew_rate=1e4, late_tick_s=0.05))
+        # this test's own loop is late at times on a loaded machine: wide late-tick and
+        # link-timeout layers, so that only the injected stall (400 ms) trips them
+        cfg = SafetyConfig(ramp_s=0.0, slew_rate=1e4, late_tick_s=0.05, link_timeout_s=0.15)
+        safety = Safety(dev.spec(), cfg)
         fd = dev.transport.fileno()
         t0 = time.monotonic()
-        t_end = t0 + 1.2
+        t_end = t0 + 1.5
         last_state = None
         try:
             while time.monotonic() < t_end:

@@ -95,7 +95,7 @@ def test_device_port_commands_over_a_pty() -> None:
         st = port.apply({"action": "connect", "url": sim.url, "mode": "hand"}, session)
         assert st["connected"] and st["mode"] == "hand" and st["url"] == sim.url
         for _ in range(300):
-            port.step(session, time.monotonic())
+            port.step(session)
             session.step()
             time.sleep(1e-3)
         row = port.row()

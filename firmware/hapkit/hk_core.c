@@ -152,6 +152,7 @@ static void take_frame(hk_t *hk, const uint8_t *f) {
     default:
         hk->mode = HK_MODE_IDLE;
         hk->f_cmd = 0.0f;
+        hk->telemetry_div = 1;
         break;
     }
 }
@@ -288,10 +289,14 @@ float hk_tick(hk_t *hk, float x, uint8_t buttons) {
              ? (uint16_t)((uint32_t)hk->cfg.local_watchdog_ms * 1000u / hk->cfg.T_us)
              : (uint16_t)(hk->cfg.watchdog_us / hk->cfg.T_us);
     if (hk->mode != HK_MODE_IDLE && hk->rx_age_ticks >= wd) {
-        /* the link is silent: force off now; still silent fault_ms later, with the force in
-           contact when it was cut: a latched fault (a pulled cable, not a hiccup) */
+        /* the link is silent: force off now; still silent fault_ms later, with a force above
+           contact_force when it was cut: a latched fault (a pulled cable, not a hiccup) */
         hk->flags |= HK_F_CUT;
-        if (hk->cut_ticks == 0) hk->f_at_cut = hk->f_out < 0.0f ? -hk->f_out : hk->f_out;
+        if (hk->cut_ticks == 0) { /* the force in contact: held, or asked for (hand mode) */
+            float held = hk->f_out < 0.0f ? -hk->f_out : hk->f_out;
+            float asked = hk->f_cmd < 0.0f ? -hk->f_cmd : hk->f_cmd;
+            hk->f_at_cut = (hk->mode == HK_MODE_HAND && asked > held) ? asked : held;
+        }
         if (hk->cut_ticks < 0xFFFFu) ++hk->cut_ticks;
         if (hk->armed && hk->f_at_cut > hk->cfg.contact_force &&
             (uint32_t)hk->cut_ticks * hk->cfg.T_us >= (uint32_t)hk->cfg.fault_ms * 1000u) {

@@ -92,7 +92,7 @@ typedef struct {
     uint32_t tick;
     float x, x_prev, v, v_prev, a; /* m, m/s, m/s^2 (backward differences) */
     float f_out;             /* force held for the current period [N] */
-    float f_at_cut;          /* |force| when the watchdog cut it [N] */
+    float f_at_cut;          /* |force| held or, in hand mode, asked for at the cut [N] */
     uint16_t cut_ticks;      /* ticks the watchdog has held the force at zero */
     uint8_t resume;          /* ticks since the force came back (ramp) */
     float E_c;               /* energy the rendered force absorbed at the handle [J] (eq. 27) */

@@ -197,22 +197,19 @@ int main(int argc, char **argv) {
     const int64_t T_ns = (int64_t)cfg.T_us * 1000;
     const double T = (double)cfg.T_us * 1e-6;
     int64_t t0 = now_ns(), next = t0 + T_ns;
-    long ticks = 0, overruns = 0, bytes_in = 0;
+    long ticks = 0, overruns = 0, late = 0, bytes_in = 0;
     float f = 0.0f;
     uint8_t buf[512], frame[HK_WIRE + 8];
-    while (!stop_flag) {
+    int done = 0;
+    while (!stop_flag && !done) {
         struct timespec ts = {(time_t)(next / 1000000000LL), (long)(next % 1000000000LL)};
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
         int64_t now = now_ns();
-        if (now - next > 5 * T_ns) { /* far behind (descheduled): skip, do not burst */
+        if (now - next > 1000 * T_ns) { /* held up for over a second: drop that time */
             overruns += (long)((now - next) / T_ns);
             next = now;
         }
-        next += T_ns;
-        int64_t t_rel = now - t0;
-        if (duration > 0.0 && (double)t_rel * 1e-9 >= duration) break;
-
-        /* host -> link */
+        /* host -> link, stamped with the device time of the next tick */
         for (;;) {
             ssize_t n;
             if (is_udp) {
@@ -230,31 +227,41 @@ int main(int argc, char **argv) {
             bytes_in += n;
             for (ssize_t i = 0; i < n; i += PIECE) {
                 size_t k = (size_t)(n - i) < PIECE ? (size_t)(n - i) : PIECE;
-                line_push(&down, buf + i, k, t_rel, im.delay_down_ms, &im);
+                line_push(&down, buf + i, k, next - t0, im.delay_down_ms, &im);
             }
         }
-        /* link -> device, then one tick */
-        piece_t *p;
-        while ((p = line_due(&down, t_rel)) != NULL) hk_rx(&hk, p->b, p->n);
-        paddle_step(&pad, (double)f, T);
-        f = hk_tick(&hk, (float)paddle_read(&pad), 0);
-        ++ticks;
-        size_t n = hk_tx(&hk, frame, sizeof(frame));
-        line_push(&up, frame, n, t_rel, im.delay_ms, &im);
-        /* link -> host */
-        while ((p = line_due(&up, t_rel)) != NULL) {
-            if (is_udp) {
-                if (peer_len) sendto(fd, p->b, p->n, 0, (struct sockaddr *)&peer, peer_len);
-            } else if (write(fd, p->b, p->n) < 0 && errno != EAGAIN) {
+        /* every tick that is due: back to back when the process was held up, so that the
+           device's time (its tick count) keeps pace with the wall clock */
+        while (next <= now) {
+            int64_t t_rel = next - t0;
+            if (duration > 0.0 && (double)t_rel * 1e-9 >= duration) {
+                done = 1;
                 break;
             }
+            if (now - next > T_ns) ++late;
+            piece_t *p;
+            while ((p = line_due(&down, t_rel)) != NULL) hk_rx(&hk, p->b, p->n);
+            paddle_step(&pad, (double)f, T);
+            f = hk_tick(&hk, (float)paddle_read(&pad), 0);
+            ++ticks;
+            size_t n = hk_tx(&hk, frame, sizeof(frame));
+            line_push(&up, frame, n, t_rel, im.delay_ms, &im);
+            while ((p = line_due(&up, t_rel)) != NULL) {
+                if (is_udp) {
+                    if (peer_len) sendto(fd, p->b, p->n, 0, (struct sockaddr *)&peer, peer_len);
+                } else if (write(fd, p->b, p->n) < 0) {
+                    ++up.overflow; /* the pty's buffer is full: the frame is lost */
+                }
+            }
+            next += T_ns;
         }
     }
     fprintf(stderr,
-            "{\"ticks\": %ld, \"overruns\": %ld, \"bytes_in\": %ld, \"frames_ok\": %u, "
-            "\"frames_bad\": %u, \"up_dropped\": %ld, \"down_dropped\": %ld, \"fault\": %u}\n",
-            ticks, overruns, bytes_in, (unsigned)hk.n_ok, (unsigned)hk.n_bad, up.dropped,
-            down.dropped, (unsigned)hk.fault);
+            "{\"ticks\": %ld, \"late_ticks\": %ld, \"overruns\": %ld, \"bytes_in\": %ld, "
+            "\"frames_ok\": %u, \"frames_bad\": %u, \"up_dropped\": %ld, \"down_dropped\": %ld, "
+            "\"up_overflow\": %ld, \"fault\": %u}\n",
+            ticks, late, overruns, bytes_in, (unsigned)hk.n_ok, (unsigned)hk.n_bad, up.dropped,
+            down.dropped, up.overflow, (unsigned)hk.fault);
     if (slave >= 0) close(slave);
     close(fd);
     return 0;

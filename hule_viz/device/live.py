@@ -145,8 +145,12 @@ class DeviceLink:
         x0 = self._x_dev0 if self._x_dev0 is not None else x_dev
         return self._s0 + self.coupling.scale * (x_dev - x0)
 
-    def step(self, session: Session, t: float, T: float = 1e-3) -> None:
-        """One control period at host time ``t`` [s]: read the device, couple, send."""
+    def step(self, session: Session, t: float | None = None, T: float = 1e-3) -> None:
+        """One control period: read the device, couple, send. ``t`` [s] is the host time on
+        the device's clock (default: read it now); the link checks and the late-tick layer
+        compare it with the reports' arrival times and the previous period's ``t``."""
+        if t is None:
+            t = self.device.clock()
         self._ticks += 1
         st = None
         try:

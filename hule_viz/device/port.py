@@ -123,8 +123,9 @@ class DevicePort:
             self.link.attach(session, float(session.cfg.plant.T))
 
     # ------------------------------------------------------------------ the period
-    def step(self, session: Session, t: float) -> None:
-        """One control period at host time ``t`` [s] (nothing when no device is attached)."""
+    def step(self, session: Session, t: float | None = None) -> None:
+        """One control period (nothing when no device is attached); ``t`` [s]: the host time
+        on the device's clock (default: now, ``time.monotonic``)."""
         if self.link is not None:
             self.link.step(session, t, float(session.cfg.plant.T))
 

@@ -35,7 +35,7 @@ class LinkStats:
     received: int
     """State reports received."""
     lost: int
-    """State reports missing (gaps in the device's seq)."""
+    """Device frames missing (gaps in the device's seq)."""
     bad: int
     """Frames the host dropped (CRC, length, magic)."""
     sent: int
@@ -108,6 +108,9 @@ class FramedDevice:
         now = self.clock()
         out: list[DeviceState] = []
         for f in self._decoder.feed(data):
+            if self._last_dev_seq is not None:  # every device frame takes a seq
+                self.lost += (f.seq - self._last_dev_seq - 1) & 0xFFFF
+            self._last_dev_seq = f.seq
             if f.type == fr.T_SPEC:
                 self._spec = _spec(fr.SpecPayload.unpack(f.payload))
             elif f.type == fr.T_STATE:
@@ -119,9 +122,6 @@ class FramedDevice:
 
     def _take_state(self, f: fr.Frame, now: float) -> DeviceState:
         p = fr.StatePayload.unpack(f.payload)
-        if self._last_dev_seq is not None:
-            self.lost += (f.seq - self._last_dev_seq - 1) & 0xFFFF
-        self._last_dev_seq = f.seq
         self.received += 1
         if f.echo != self._last_echo:
             t0 = self._sent_at[f.echo]

@@ -92,6 +92,8 @@ class SerialTransport:
         self.path = path
         self.baud = baud
         self._port: Any = None
+        self.dropped = 0
+        """Frames not written because the port's buffer was full."""
 
     def open(self) -> None:
         try:
@@ -118,9 +120,13 @@ class SerialTransport:
     def write(self, data: bytes) -> None:
         if self._port is None:
             raise LinkError(f"{self.url} is not open")
+        import serial
+
         try:
             self._port.write(data)
-        except Exception as exc:  # serial.SerialTimeoutException, OSError on unplug
+        except serial.SerialTimeoutException:
+            self.dropped += 1  # the port's buffer is full: the frame is lost, as on a busy link
+        except Exception as exc:  # OSError on unplug
             raise LinkError(f"{self.url}: write failed: {exc}") from exc
 
     def read(self) -> bytes:
