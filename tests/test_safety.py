@@ -102,6 +102,17 @@ def test_the_issues_command_on_able_and_ideal(capsys: object) -> None:
     assert able["E_meas_min"] < 0.0 and not able["passive_measured"]
     assert able["diverged"] is False
     assert able["safety_cut"]["reason"] and able["safety_cut"]["t"] > 3.2
+    # the README's Fig. 4b row quotes this run
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    row = next(line for line in readme.splitlines() if line.startswith("| Fig. 4b"))
+    m = re.search(r"falls to (-[\d.]+) J.*cuts the drives ([\d.]+) s after the touch", row)
+    assert m, row
+    assert round(able["E_meas_min"], 2) == float(m.group(1))
+    touch = 3.238  # the hand reaches the wall (the same path on both plants)
+    assert round(able["safety_cut"]["t"] - touch, 2) == float(m.group(2))
     ideal = _run_json([*argv, "--plant", "ideal"], capsys)
     assert ideal["passive"] and ideal["passive_measured"] and ideal["safety_cut"] is None
     assert ideal["E_meas_end"] > 0.0 and ideal["E_c_end"] > 0.0
