@@ -4,6 +4,7 @@
     python benchmarks/zwidth.py --eps --contact --write
     python benchmarks/zwidth.py --simulate          # the scheduler on a verdict oracle
     python benchmarks/zwidth.py --map damping --plant able   # one element of the page's map
+    python benchmarks/zwidth.py --map mass --coarse 0.1      # the map coarse to fine
 
 Without flags: the sub-grid b_e = 0, 30, 60 Ns/m and m_d = 0.28, 1.4 kg run three times from a
 cold start, each with ``--workers`` processes: serially (one ``session.run()`` per trial), by
@@ -224,10 +225,12 @@ def page_map(
     executor: LocalExecutor | None = None,
     start: str = "cold start",
     lookahead: int | None = None,
+    coarse: float = 0.0,
 ) -> dict[str, Any]:
     """One element of the page's map, as its button runs it, timed point by point (on
     ``executor``'s workers if given: the page keeps them between computations; ``start`` says
-    whether they are fresh); ``lookahead``: the sweep's (None: the executor's default)."""
+    whether they are fresh); ``lookahead``: the sweep's (None: the executor's default);
+    ``coarse``: coarse to fine (the time when every value's band is within it is printed)."""
     from hule_viz.config import SessionConfig
     from hule_viz.plant_config import make_plant_config
 
@@ -237,11 +240,13 @@ def page_map(
     load0 = os.getloadavg()[0]
     cpu: list[float] = []
     points: list[float] = []
+    bands: list[float] = []
     t0 = time.perf_counter()
     out = zwidth.run_zwidth_session(
         cfg, element, values, workers=workers, use_cache=False, executor=executor,
-        lookahead=lookahead, settings=ZwidthSettings(criteria=zwidth.MAP_CRITERIA),
+        lookahead=lookahead, settings=ZwidthSettings(criteria=zwidth.MAP_CRITERIA, coarse=coarse),
         on_point=lambda *_: points.append(time.perf_counter() - t0),
+        on_band=lambda p: bands.append(time.perf_counter() - t0) if p["resolution"] > 0.02 else 0,
         on_trial=lambda r: cpu.append(r.extra["cpu_s"]),
     )  # fmt: skip
     wall = time.perf_counter() - t0
@@ -252,6 +257,7 @@ def page_map(
         "element": element, "plant": plant, "workers": workers, "values": len(values),
         "start": start, "lookahead": lookahead,
         "first_point_s": points[0], "map_complete_s": points[-1], "wall_s": wall,
+        "coarse": coarse, "coarse_complete_s": bands[-1] if bands else None,
         "trials": n, "search_trials": searched, "cpu_per_trial_s": per,
         "floor_s": n * per / workers, "map_floor_s": searched * per / workers,
         "load_average_1min": {"before": load0, "after": os.getloadavg()[0]},
@@ -259,7 +265,8 @@ def page_map(
     print(
         f"{element} map on the {plant} plant, {len(values)} values, {workers} workers, no cache,"
         f" {start}, look-ahead {lookahead if lookahead is not None else 'default'}:"
-        f" first point {points[0]:.1f} s, map complete {points[-1]:.1f} s, sweep done"
+        + (f" every value within {coarse:g} at {bands[-1]:.1f} s," if bands else "")
+        + f" first point {points[0]:.1f} s, map complete {points[-1]:.1f} s, sweep done"
         f" {wall:.1f} s (interval checks included); {n} trials ({searched} by the searches),"
         f" CPU {per:.3f} s per trial; floors {res['map_floor_s']:.1f} s (the searches' trials)"
         f" and {res['floor_s']:.1f} s (all) = trials x CPU per trial / workers; load average"
@@ -287,6 +294,8 @@ def main() -> None:
         default=None,
         help="with --map: the sweep's look-ahead depth (default: the executor's)",
     )
+    ap.add_argument("--coarse", type=float, default=0.0,
+                    help="with --map: coarse to fine, every value first to this")  # fmt: skip
     ap.add_argument("--cold-template", action="store_true",
                     help="with --map: do not wait for the workers' template first (it starts"
                     " with the first pool, as a command that sweeps at once)")  # fmt: skip
@@ -317,12 +326,12 @@ def main() -> None:
         if not args.cold_template:  # as on the page: the server starts the template at launch
             worker_procs.wait_ready()
         if not args.warm:
-            page_map(args.map, args.plant, args.workers, lookahead=la)
+            page_map(args.map, args.plant, args.workers, lookahead=la, coarse=args.coarse)
             return
         ex = LocalExecutor(args.workers, batch=True)
         try:  # the page's first computation, then a second on the same (now warm) workers
-            page_map(args.map, args.plant, args.workers, ex, "cold start", la)
-            page_map(args.map, args.plant, args.workers, ex, "warm workers", la)
+            page_map(args.map, args.plant, args.workers, ex, "cold start", la, args.coarse)
+            page_map(args.map, args.plant, args.workers, ex, "warm workers", la, args.coarse)
         finally:
             ex.close()
         return

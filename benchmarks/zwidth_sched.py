@@ -44,7 +44,11 @@ class _OracleExecutor:
         self.th: dict[tuple[str, float], tuple[float, float]] = {}
         self.chain: dict[tuple[str, str], int] = {}
         """(element, criterion) -> search trials it waited for, one after the other."""
-        for path in sorted((ROOT / "assets" / "zwidth" / "cache").glob("hule7_*.json")):
+        for el in ("damping", "mass", "tdpa"):  # the shipped results of the default settings
+            pkey = zwidth.params_key(ZwidthSettings(), el, PAPER_VALUES[el])
+            path = zwidth.cache_path(pkey, ROOT / "assets" / "zwidth" / "cache")
+            if not path.is_file():
+                continue
             r = json.loads(path.read_text())["result"]
             for p in r["points"]:
                 key = ("none", 0.0) if p["value"] == 0 else (r["element"], p["value"])

@@ -7,6 +7,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import random
+from pathlib import Path
 
 import pytest
 
@@ -134,3 +135,20 @@ def test_paddle_boundaries_follow_the_closed_forms_and_the_reference() -> None:
 
         lo, hi = paddle.bisect_boundary(passive, 0.8 * p["k_max"], 1.25 * p["k_max"], 0.02)
         assert p["k_max"] == pytest.approx(math.sqrt(lo * hi), rel=0.05), (p, lo, hi)
+
+
+def test_run_zwidth_reports_bands_computed_and_from_the_cache(tmp_path: Path) -> None:
+    s = ZwidthSettings(model="paddle", rel_tol=0.05, coarse=0.2)
+    bands: list[dict] = []
+    kw = {"model": "paddle", "settings": s, "cache_dir": tmp_path, "interval_points": 0}
+    r = run_zwidth("damping", [1.0, 2.0], on_band=bands.append, **kw)
+    assert r["cache"] == "miss"
+    assert sorted((b["value"], b["resolution"]) for b in bands) == [
+        (1.0, 0.05), (1.0, 0.2), (2.0, 0.05), (2.0, 0.2),
+    ]  # fmt: skip
+    for b in bands:
+        lo, hi = b["k_max_stable_bracket"]
+        assert hi / lo - 1.0 <= b["resolution"] + 1e-12
+    again: list[dict] = []
+    assert run_zwidth("damping", [1.0, 2.0], on_band=again.append, **kw)["cache"] == "hit"
+    assert [b["k_max_bracket"] for b in again] == [p["k_max_bracket"] for p in r["points"]]

@@ -4,7 +4,7 @@ On the paddle the wall scenario is the paddle's wall trial
 (:func:`hule_viz.analysis.paddle.wall_trial.paddle_wall_trial`: a bounce at 0.1 m/s for the
 passivity verdict, a 1 N push for the stability verdict; ``--duration`` is the push's length):
 the paddle's controller renders the wall force and nothing else, so no trajectory would carry
-it into the wall. A preset with a ``push`` runs its own session with that push.
+it into the wall.
 """
 
 from __future__ import annotations
@@ -52,8 +52,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     session = Session(cfg)
     if preset is not None:
         _apply_hand(session, preset)
-        if preset.get("push"):
-            session.plant.set_push(-float(preset["push"]) * session.wall.n)
     result = session.run(args.duration)
     if preset is not None:
         from hule_viz.presets import check_expect
