@@ -6,7 +6,8 @@
  * The sector angle [deg] is a line in the unwrapped reading, the handle position
  * x_h = r_h theta_s [m]. Force: the handle force f [N] needs the pulley torque
  * T_p = (r_p / r_s) r_h f [N m], and the template's motor map duty = sqrt(|T_p| / 0.03).
- * The constants are the Hapkit 3 template's; docs/device_port.md says how to calibrate them.
+ * The defaults are one set found in the Stanford Hapkit template sketches (the published sets
+ * differ between boards and versions, so calibrate: docs/device_port.md says how).
  */
 #ifndef HK_HW_H
 #define HK_HW_H

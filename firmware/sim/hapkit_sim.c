@@ -209,7 +209,9 @@ int main(int argc, char **argv) {
             overruns += (long)((now - next) / T_ns);
             next = now;
         }
-        /* host -> link, stamped with the device time of the next tick */
+        /* the link runs on the wall clock (its delays, jitter and stall are wall time) */
+        const int64_t t_wall = now - t0;
+        /* host -> link */
         for (;;) {
             ssize_t n;
             if (is_udp) {
@@ -227,26 +229,26 @@ int main(int argc, char **argv) {
             bytes_in += n;
             for (ssize_t i = 0; i < n; i += PIECE) {
                 size_t k = (size_t)(n - i) < PIECE ? (size_t)(n - i) : PIECE;
-                line_push(&down, buf + i, k, next - t0, im.delay_down_ms, &im);
+                line_push(&down, buf + i, k, t_wall, im.delay_down_ms, &im);
             }
         }
         /* every tick that is due: back to back when the process was held up, so that the
-           device's time (its tick count) keeps pace with the wall clock */
+           device's time (its tick count, what its watchdog counts) keeps pace with the wall
+           clock */
         while (next <= now) {
-            int64_t t_rel = next - t0;
-            if (duration > 0.0 && (double)t_rel * 1e-9 >= duration) {
+            if (duration > 0.0 && (double)(next - t0) * 1e-9 >= duration) {
                 done = 1;
                 break;
             }
             if (now - next > T_ns) ++late;
             piece_t *p;
-            while ((p = line_due(&down, t_rel)) != NULL) hk_rx(&hk, p->b, p->n);
+            while ((p = line_due(&down, t_wall)) != NULL) hk_rx(&hk, p->b, p->n);
             paddle_step(&pad, (double)f, T);
             f = hk_tick(&hk, (float)paddle_read(&pad), 0);
             ++ticks;
             size_t n = hk_tx(&hk, frame, sizeof(frame));
-            line_push(&up, frame, n, t_rel, im.delay_ms, &im);
-            while ((p = line_due(&up, t_rel)) != NULL) {
+            line_push(&up, frame, n, t_wall, im.delay_ms, &im);
+            while ((p = line_due(&up, t_wall)) != NULL) {
                 if (is_udp) {
                     if (peer_len) sendto(fd, p->b, p->n, 0, (struct sockaddr *)&peer, peer_len);
                 } else if (write(fd, p->b, p->n) < 0) {
