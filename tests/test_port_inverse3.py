@@ -106,7 +106,10 @@ def test_hand_mode_through_the_adapter(service: tuple[FakeService, str]) -> None
         port.step(session)  # the device's clock
         session.step()
         threading.Event().wait(2e-4)
-    assert port.state()["received"] > 100
+    st = port.state()
+    assert st["received"] > 100
+    assert st["device"]["force"] is None and st["device"]["E_c"] is None  # not reported
+    json.dumps(st, allow_nan=False)  # the API's device block is plain JSON
     with pytest.raises(ParamError, match="hand mode only"):
         port.apply({"action": "mode", "mode": "local"}, session)
     with pytest.raises(ParamError, match="hand mode only"):

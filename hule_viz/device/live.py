@@ -225,9 +225,14 @@ class DeviceLink:
         if st is not None:
             out["device"] = {
                 "t": st.t_device, "position": st.position, "velocity": st.velocity,
-                "force": st.force, "E_c": st.E_c, "cut": st.cut, "fault": st.fault,
-                "armed": st.armed, "contact": st.contact, "mode": st.mode,
+                "force": _finite(st.force), "E_c": _finite(st.E_c), "cut": st.cut,
+                "fault": st.fault, "armed": st.armed, "contact": st.contact, "mode": st.mode,
             }  # fmt: skip
             m = self._x0 + self._n * (self.device_to_sim(st.position) - self._s0)
             out["marker"] = [float(v) for v in m]  # the coupling's target in the world [m]
         return out
+
+
+def _finite(v: float) -> float | None:
+    """``v``, or None for a value the device does not report (JSON has no NaN)."""
+    return float(v) if math.isfinite(v) else None
