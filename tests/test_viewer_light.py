@@ -145,8 +145,11 @@ def test_the_energy_plot_draws_both_energies_from_the_trace(viewer: LiveViewer) 
     rt.submit("reset").result(10)
     rt.submit("run_for", duration=4.0).result(120)  # into contact with the wall
     cols, rows = rt.trace_window(plots.window_s, decimate=plots.decimate)
-    plots.update()  # the newest window (unless the viewer thread drew it already)
-    assert wait_until(lambda: plots.plot_E.data[0][-1] == rows[-1, 0], 5.0)
+    t_end = float(rt.trace_window(0.01)[1][-1, 0])  # the last row, undecimated
+    assert wait_until(lambda: rt.published["t"] >= t_end, 5.0)  # published after it
+    plots._key = (0, -1.0, 0.0)
+    plots.update()  # the newest window with the state published after it
+    assert plots.plot_E.data[0][-1] == rows[-1, 0]
     t, e_meas, e_c, zero, eps = (np.asarray(a) for a in plots.plot_E.data)
     meas_col = "E_meas" if "E_meas" in cols else "E_hat"
     want_t = rows[:, cols.index("t")]
@@ -287,3 +290,17 @@ def test_a_plant_field_set_back_to_the_profile_drops_its_override(viewer: LiveVi
     assert wait_until(lambda: "**able** plant." in plant.md.content, 5.0)
     rt.submit("set_options", plant="ideal").result(20)
     assert wait_until(lambda: rt.published["plant"] == "ideal")
+
+
+def test_a_value_beyond_the_sliders_range_is_shown_not_clamped(viewer: LiveViewer) -> None:
+    """k_e = 20000 N/m from the API (inside the parameter's range, beyond the slider's): the
+    slider widens to show it rather than its end (which would be another k_e)."""
+    rt, c = viewer.rt, viewer.controls
+    k_e = rt.published["params"]["k_e"]
+    hi = c.sliders["k_e"].max
+    assert hi < 20000.0 <= TABLE["k_e"].hi
+    rt.submit("set_params", k_e=20000.0).result(10)
+    assert wait_until(lambda: c.sliders["k_e"].value == 20000.0, 5.0)
+    assert c.sliders["k_e"].max >= 20000.0
+    rt.submit("set_params", k_e=k_e).result(10)
+    assert wait_until(lambda: c.sliders["k_e"].value == k_e, 5.0)

@@ -130,9 +130,14 @@ def extra_sliders() -> tuple[SliderSpec, ...]:
 
 
 def set_quiet(handle: Any, value: Any) -> None:
-    """Set a control from Python (its callback sees ``client_id None`` and ignores it)."""
+    """Set a control from Python (its callback sees ``client_id None`` and ignores it). A
+    slider's range widens to a value beyond it (one the session took by another route, inside
+    the parameter's own range), so the slider shows the session's value, not its end."""
     if isinstance(handle, viser.GuiSliderHandle):
-        value = min(max(value, handle.min), handle.max)
+        if value > handle.max:
+            handle.max = value
+        if value < handle.min:
+            handle.min = value
     if handle.value != value:
         handle.value = value
 
@@ -232,7 +237,6 @@ class SessionControls:
         self.dd_scenario = self.dropdowns["scenario"]
         self.dd_element = self.dropdowns["element"]
         self.dd_controller = self.dropdowns["controller"]
-        self._seen: dict[str, Any] = dict(params)
         self._keys: dict[str, tuple[str, ...]] = {}
         """The slider keys of each parameter (K_d and B_d: two sliders each)."""
         for key, spec in self.specs.items():
@@ -306,25 +310,24 @@ class SessionControls:
 
     # ------------------------------------------------------------------ sync
     def sync(self, st: dict[str, Any]) -> None:
-        """Show parameter changes made elsewhere (API, presets, other pages) in the controls.
+        """Show the session's parameters in the controls: changes made elsewhere (API,
+        presets, other pages) and values the session refused.
 
         A slider a page moved in the last half second is left alone (its newer values are
         still on their way to the session), and synced afterwards; the sliders of one vector
-        parameter are synced together. A control whose value the session refused shows the
-        session's value again.
+        parameter are synced together. Each sync compares what a control shows with the
+        session's value (not with the last value seen), so a change that came and went between
+        two syncs still ends with the session's value on the page.
         """
         p = st["params"]
-        seen = dict(self._seen)
-        for param, keys in self._keys.items():
+        for keys in self._keys.values():
             refused = self.act.take_refused(*keys)
-            if refused or (p[param] != seen.get(param) and not self.act.busy(*keys)):
+            if refused or not self.act.busy(*keys):
                 for key in keys:
                     set_quiet(self.sliders[key], self.specs[key].value(p))
-                seen[param] = p[param]
         for name, dd in self.dropdowns.items():
             # also puts back a choice the session refused (an unavailable controller)
             self.act.take_refused(name)
             value = SCENARIO_LABELS[p[name]] if name == "scenario" else p[name]
             if dd.value != value and value in dd.options and not self.act.busy(name):
                 set_quiet(dd, value)
-        self._seen = seen
