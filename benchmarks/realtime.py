@@ -7,6 +7,7 @@
     python benchmarks/realtime.py --seconds 30 \
         --screenshot-subsystems docs/screenshot_subsystems.png \
         --screenshot-lesson docs/screenshot_lesson.png
+    python benchmarks/realtime.py --seconds 15 --time-scales 1,0.05   # slow motion too
 
 The page's Subsystems tab is open while it measures (``--no-subsystems``: the Traces tab).
 The served session is the configuration defaults on plant profile ``--plant`` (default
@@ -26,11 +27,15 @@ Prints (and with --json, one JSON object):
   browser (websocket frames carrying body poses / uPlot data / the flow bars, decoded);
 - slider-to-session latency [ms]: a k_e slider key press in the page until the session's k_e
   changed;
+- with ``--time-scales 1,0.05``: at each live time scale, tick lateness, the trace rate the
+  browser received and simulated per wall-clock time (benchmarks/_time_scale.py);
 - with ``--zwidth``: the same lateness figures while the page's "Compute this Z-width map"
   button runs a sweep (worker processes beside the loop's), and how far the sweep got.
 
 Targets (issues 5 and 14): lateness median < 0.2 ms and p99 < 1 ms with the Subsystems panel
-open, scene >= 30 Hz, traces >= 30 Hz, slider-to-session <= 100 ms.
+open, scene >= 30 Hz, traces >= 30 Hz, slider-to-session <= 100 ms; at time scales 1 and
+0.05 (issue 25): p99 < 1 ms, traces >= 30 Hz, and at 0.05 simulated time advancing 0.05x
+wall-clock time within 2 %.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _time_scale import measure_scales, print_scales  # noqa: E402
 
 from hule_viz.plant_config import PLANT_PROFILES  # noqa: E402
 from tests._chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
@@ -338,6 +345,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             result["subsystems_hz_browser"] = FrameCounter.rate(frames.html_t, t0, t1)
             result["subsystems_open"] = not args.no_subsystems
             result["viewer_rates_server"] = app.viewer.rates()
+            if args.time_scales:
+                scales = [float(v) for v in args.time_scales.split(",")]
+                result["by_time_scale"] = measure_scales(
+                    page, rt, frames.plot_t, scales, args.seconds, stats_ms
+                )
             if args.zwidth:
                 result["zwidth"] = zwidth_window(page, app, args.seconds)
             lat = slider_latency(page, rt)
@@ -404,6 +416,12 @@ def main() -> int:
         action="store_true",
         help="also measure while the page's Z-width button runs a sweep (for --seconds)",
     )
+    ap.add_argument(
+        "--time-scales",
+        default="",
+        help="also measure at these live time scales, comma-separated (e.g. 1,0.05), each for "
+        "--seconds",
+    )
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -443,6 +461,7 @@ def main() -> int:
     print(
         f"slider -> session: median {s['median']:.1f} ms, max {s['max']:.1f} ms ({s['n']} presses)"
     )
+    print_scales(res)
     z = res.get("zwidth")
     if z:
         zl = z["lateness_ms"]

@@ -101,3 +101,17 @@ def test_serve_refuses_a_bad_time_scale_before_starting(capsys: pytest.CaptureFi
     assert main(["serve", "--time-scale", "5", "--api-port", "0"]) == 2
     err = capsys.readouterr().err
     assert "time_scale" in err and "[0.01, 1]" in err
+
+
+def test_app_py_passes_the_time_scale_to_serve() -> None:
+    import importlib.util
+
+    from hule_viz.cli import build_parser
+
+    spec = importlib.util.spec_from_file_location("app", Path(__file__).parents[1] / "app.py")
+    assert spec is not None and spec.loader is not None
+    app = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(app)
+    args = build_parser().parse_args(app.demo_argv(["--time-scale", "0.05"]))
+    assert args.func.__name__ == "cli_serve" and args.time_scale == 0.05
+    assert build_parser().parse_args(app.demo_argv([])).time_scale == 1.0
