@@ -197,3 +197,39 @@ def test_the_shipped_able_maps_are_this_codes(element: str) -> None:
     assert data["key"] == json.loads(json.dumps(both))
     assert data["code_hash"] == cache.code_hash(controller=s.controller), "regenerate: " + str(path)
     assert len(data["result"]["points"]) == len(zwidth.PAPER_VALUES[element])
+
+
+def test_a_paddle_session_gets_the_paddles_map_with_a_verdict(viewer: LiveViewer) -> None:
+    """Switched live to the paddle, a tab that follows the session (model None) looks for the
+    paddle's map of the session's settings: none at first, then the one its Compute made,
+    quoted with a verdict on the setting (the paddle's settings here equal its standard
+    trial's, so a grid no other test computes)."""
+    rt = viewer.rt
+    values = {"damping": [0.0, 30.0], "mass": [0.0, 0.7]}
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    panel = ZwidthPanel(rt, server, viewer.actions, model=None, values=values, workers=1)
+    try:
+        _plant(rt, "ideal")  # the paddle's trials refuse the able profile's arm parts
+        rt.submit("set_options", model="paddle").result(30)
+        assert wait_until(lambda: rt.published["model"] == "paddle", 20.0)
+        _set(rt, element="damping", b_e=10.0, k_e=500.0)
+        text = _shown(panel, rt)
+        assert text.startswith("**No Z-width map for these settings** (paddle on the "), text
+        assert "controller" not in text  # the paddle's trial renders the wall alone
+        panel.compute(_Event())
+        job = panel.sweep.job
+        assert job.params["model"] == "paddle"
+        assert wait_until(lambda: job.status == "done", 120.0), job.status
+        text = _shown(panel, rt)
+        assert text.startswith("**Z-width map of paddle on the "), text
+        assert "(computed)" in text and "your k_e = 500 N/m is **" in text
+        k_at = float(np.interp(10.0, *zip(*panel._maps[panel.target.ident].curve, strict=True)))
+        assert ("inside" if k_at >= 500.0 else "outside") in text
+    finally:
+        panel.close()
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+        rt.submit("set_options", model="hule7").result(30)
+        assert wait_until(lambda: rt.published["model"] == "hule7", 20.0)
+        _plant(rt, "able")

@@ -103,8 +103,10 @@ class MapTarget:
                 f"the {self.model} model's standard trial (this tab's model; the session runs "
                 f"{self.session_model}), passivity judged on {ENERGY_TEXT[self.energy]}"
             )
+        # the paddle's trials render the wall alone (its own controller, not the session's)
+        ctrl = "" if self.model == "paddle" else f", controller {self.controller}"
         return (
-            f"{self.model} on {plant}, controller {self.controller}, t_f = {self.t_f:g} s, "
+            f"{self.model} on {plant}{ctrl}, t_f = {self.t_f:g} s, "
             f"passivity judged on {ENERGY_TEXT[self.energy]}"
         )
 

@@ -122,10 +122,13 @@ def load_zwidth_curve(element: str, model: str = "hule7") -> Curve | None:
 
 def live_config(runtime: LiveRuntime, st: dict[str, Any] | None = None) -> SessionConfig:
     """The live session's configuration now: the configuration it started with, its published
-    live parameters and its plant (in a process runtime the session object here is the one at
-    start; what changed since is in the published state ``st``, default the runtime's)."""
+    model, live parameters and plant (in a process runtime the session object here is the one
+    at start; what changed since is in the published state ``st``, default the runtime's)."""
     st = runtime.published if st is None else st
-    cfg = apply_params(runtime.session.cfg, dict(st["params"]))
+    cfg = runtime.session.cfg
+    if st.get("model", cfg.model) != cfg.model:  # switched live
+        cfg = apply_params(cfg, {"model": st["model"]})
+    cfg = apply_params(cfg, dict(st["params"]))
     return apply_params(cfg, {"plant": st["plant"], "plant_set": dict(st["plant_set"])})
 
 
