@@ -60,6 +60,10 @@ from _time_scale import measure_scales, print_scales  # noqa: E402
 from hule_viz.plant_config import PLANT_PROFILES  # noqa: E402
 from tests._chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
+LOAD_TIMEOUT_MS = 240_000
+"""Longest wait for the page to load in the browser [ms] (minutes on a loaded shared machine;
+the load is not measured)."""
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -320,8 +324,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             page = browser.new_page(viewport={"width": 1600, "height": 900})
             page.on("websocket", lambda ws: ws.on("framereceived", frames.on_frame))
             page.goto(app.url)
-            page.wait_for_selector("canvas", timeout=30_000)
-            page.wait_for_selector("text=k_e [N/m]", timeout=30_000)
+            page.wait_for_selector("canvas", timeout=LOAD_TIMEOUT_MS)
+            page.wait_for_selector("text=k_e [N/m]", timeout=LOAD_TIMEOUT_MS)
             frames.html_uuid = app.viewer.subsystems.html_flows._impl.uuid
             if not args.no_subsystems:
                 page.get_by_role("tab", name="Subsystems").click()

@@ -201,7 +201,7 @@ def _hand_target(payload: Mapping[str, Any]) -> SetHandTarget:
 
 
 def _options(payload: Mapping[str, Any]) -> SetOptions:
-    clean = {
+    clean: dict[str, Any] = {
         k: None if v is None else check_time_scale(v) if k == "time_scale" else validate_param(k, v)
         for k, v in payload.items()
     }

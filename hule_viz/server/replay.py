@@ -179,8 +179,9 @@ class ReplayWindow:
             return None
         t_cut = float(self.t[on[0]])
         cut = self.state.get("safety_cut")
-        same = isinstance(cut, dict) and abs(float(cut.get("t", -1.0)) - t_cut) < 0.01
-        return {"t": t_cut, "reason": str(cut["reason"]) if same else "safety cut"}
+        if isinstance(cut, dict) and abs(float(cut.get("t", -1.0)) - t_cut) < 0.01:
+            return {"t": t_cut, "reason": str(cut["reason"])}
+        return {"t": t_cut, "reason": "safety cut"}
 
     def status(self, t: float) -> dict[str, Any]:
         """The state at simulated time ``t`` [s] as the light and the wall colour read it

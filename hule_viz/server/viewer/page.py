@@ -325,8 +325,10 @@ class LiveViewer:
         if "trace" in ready:
             path = self.plots.update()
             replayed = self.replay.update()  # the replay's path while one is shown
-            if replayed is not None or (path is not None and not self.replay.active):
-                self.overlays.set_hand_path(replayed if replayed is not None else path)
+            if replayed is not None:
+                self.overlays.set_hand_path(replayed)
+            elif path is not None and not self.replay.active:
+                self.overlays.set_hand_path(path)
             self._counts["trace"] += 1
         if "subsystems" in ready:
             self.subsystems.update()
