@@ -7,7 +7,9 @@ with a place in the configuration), ``"duration"`` [s] (default: the scenario's 
 ``"then"`` (a second run: ``{"set", "expect", "text"}``, the change the student makes next and
 what it shows) and ``"sweep"`` (``{"param", "values"}``: the run repeated for each value; it
 shows ``passive_max``, the largest value whose run stayed passive (eq. 27), ``passive_count``
-and ``passive_by_value``).
+and ``passive_by_value``). A lesson measured by code of its own names it as ``"runner":
+"hule_viz.<module>:<function>"`` (called with no argument, it returns what the lesson shows,
+and ``expect`` is checked against that; e.g. the device port's "Your cable's delay").
 
 ``preset`` names a preset of the lessons file's own ``"presets"`` section or, failing that, of
 ``assets/presets.json`` (:mod:`hule_viz.presets`). A lesson preset has the presets' schema
@@ -30,6 +32,7 @@ renders). ``expect`` maps these to a boolean, a number (equal) or ``{"lt", "le",
 from __future__ import annotations
 
 import copy
+import importlib
 import json
 import math
 from collections.abc import Mapping
@@ -271,6 +274,10 @@ def run_lesson(lesson: Mapping[str, Any] | str, path: Path | None = None) -> dic
     step, ``"then": {"shows", "expect", "differs"}``; for a ``sweep``, ``shows`` holds
     ``passive_max`` and ``passive_by_value``."""
     ls = _as_lesson(lesson, path)
+    if "runner" in ls:  # measured by its own code: what it shows, checked against its expect
+        shows = _runner(str(ls["runner"]))()
+        return {"id": ls["id"], "shows": shows, "expect": ls["expect"],
+                "differs": check_lesson(ls["expect"], shows)}  # fmt: skip
     pr = lesson_preset(ls, path)
     duration = ls.get("duration")
     if "sweep" in ls:
@@ -305,6 +312,14 @@ def run_lesson(lesson: Mapping[str, Any] | str, path: Path | None = None) -> dic
     return out
 
 
+def _runner(name: str) -> Any:
+    """The function ``"hule_viz.<module>:<function>"`` names (imported when a lesson runs)."""
+    module, _, func = name.partition(":")
+    if not (module.startswith("hule_viz.") and func):
+        raise ParamError("runner", f"{name!r}: must be 'hule_viz.<module>:<function>'")
+    return getattr(importlib.import_module(module), func)
+
+
 def course_markdown(path: Path | None = None) -> str:
     """``docs/lessons.md``: the course as the lessons file has it (a test keeps them equal)."""
     data = load_lesson_file(path)
@@ -332,7 +347,8 @@ def course_markdown(path: Path | None = None) -> str:
             + ", ".join(f"`{key}={_fmt(v)}`" for key, v in params.items())
             + (f"; push {pr['push']:g} N" if pr.get("push") else "")
             + (f"; hand target offset {pr['hand']['offset']} m" if pr.get("hand") else "")
-            + ".",
+            + "."
+            + (f" Measured by `{ls['runner']}`." if "runner" in ls else ""),
             "",
             f"**Question.** {ls['question']}",
             "",

@@ -1,9 +1,14 @@
 """The lesson "Your cable's delay": stable wall stiffness on the simulated paddle at link delays
 of 0, 1, 2 and 4 ms against (b + B) / (T (1/2 + d)), and local mode recovering it.
 
-:data:`CABLE_DELAY_LESSON` has the fields of the course's lessons (``assets/lessons.json``: id,
-title, question, watch, answer, expect); :func:`run_cable_delay_lesson` measures what it shows
-(:func:`hule_viz.device.stability.delay_table`) and checks it against ``expect``.
+
+:data:`CABLE_DELAY_LESSON` is the course's lesson (``assets/lessons.json`` holds it as it is:
+id, title, preset, runner, question, watch, answer, expect); its ``runner``,
+:func:`cable_delay_shows`, measures what it shows (:func:`hule_viz.device.stability.delay_table`),
+and :func:`hule_viz.lessons.run_lesson` checks that against ``expect``
+(:func:`hule_viz.lessons.check_lesson`); :func:`run_cable_delay_lesson` does both here.
+The ``preset`` (the 1-DoF paddle pushed into a wall) is what the page's Apply puts on the live
+session, where a device attached in hand mode is the hand.
 """
 
 from __future__ import annotations
@@ -12,12 +17,15 @@ from itertools import pairwise
 from typing import Any
 
 from hule_viz.device.stability import delay_table
+from hule_viz.lessons import check_lesson
 
-__all__ = ["CABLE_DELAY_LESSON", "run_cable_delay_lesson"]
+__all__ = ["CABLE_DELAY_LESSON", "cable_delay_shows", "run_cable_delay_lesson"]
 
 CABLE_DELAY_LESSON: dict[str, Any] = {
     "id": "cable_delay",
     "title": "Your cable's delay",
+    "preset": "lesson_paddle",
+    "runner": "hule_viz.device.lesson:cable_delay_shows",
     "question": "A USB cable adds a few milliseconds between the paddle and the computer. Does "
     "that change how stiff a wall the paddle can render?",
     "watch": "The largest stable k_e of a wall rendered by the host in hand mode at link delays of "
@@ -30,33 +38,36 @@ CABLE_DELAY_LESSON: dict[str, Any] = {
     "at 1 kHz on the paddle itself (d = 0) and gets the full 2 b / T = 2000 N/m back over the "
     "same slow link.",
     "expect": {
-        "ratio_within": 0.10,
+        "ratio_max_error": {"lt": 0.01},  # "each within 1 % of the closed form"
         "hand_decreasing": True,
         "local_over_hand_at_4ms": {"gt": 5.0},
     },
 }
-"""The lesson, in the course's format (its ``expect`` keys are this module's)."""
+"""The lesson, in the course's format (its ``expect`` keys are what :func:`cable_delay_shows`
+shows)."""
 
 
-def run_cable_delay_lesson(rel_tol: float = 0.02) -> dict[str, Any]:
-    """``{"id", "shows", "expect", "differs"}``: the measured table and what differs from the
-    lesson's expectation (empty: it holds)."""
+def cable_delay_shows(rel_tol: float = 0.02) -> dict[str, Any]:
+    """What the lesson shows: ``rows`` (mode, delay_ms [ms], d [periods], k_measured and
+    k_closed_form [N/m], ratio), ``ratio_max_error`` (largest |ratio - 1|), ``hand_decreasing``
+    (hand mode's stable k_e falls with each delay) and ``local_over_hand_at_4ms``; ``rel_tol``
+    the bisection's relative tolerance."""
     rows = delay_table((0, 1, 2, 4), rel_tol=rel_tol)
     hand = [r for r in rows if r.mode == "hand"]
     local = next(r for r in rows if r.mode == "local")
-    shows = {
+    return {
         "rows": [{"mode": r.mode, "delay_ms": r.delay_ms, "d": r.d, "k_measured": r.k_measured,
                   "k_closed_form": r.k_closed_form, "ratio": r.ratio} for r in rows],
         "ratio_max_error": max(abs(r.ratio - 1.0) for r in rows),
         "hand_decreasing": all(a.k_measured > b.k_measured for a, b in pairwise(hand)),
         "local_over_hand_at_4ms": local.k_measured / hand[-1].k_measured,
     }  # fmt: skip
+
+
+def run_cable_delay_lesson(rel_tol: float = 0.02) -> dict[str, Any]:
+    """``{"id", "shows", "expect", "differs"}``: the measured table and what differs from the
+    lesson's expectation (empty: it holds)."""
+    shows = cable_delay_shows(rel_tol)
     exp = CABLE_DELAY_LESSON["expect"]
-    differs = []
-    if shows["ratio_max_error"] > exp["ratio_within"]:
-        differs.append(f"a ratio is off by {shows['ratio_max_error']:.3f} > {exp['ratio_within']}")
-    if shows["hand_decreasing"] != exp["hand_decreasing"]:
-        differs.append("the hand-mode stiffness does not fall with the delay")
-    if not shows["local_over_hand_at_4ms"] > exp["local_over_hand_at_4ms"]["gt"]:
-        differs.append(f"local mode recovers only {shows['local_over_hand_at_4ms']:.2f}x")
-    return {"id": CABLE_DELAY_LESSON["id"], "shows": shows, "expect": exp, "differs": differs}
+    return {"id": CABLE_DELAY_LESSON["id"], "shows": shows, "expect": exp,
+            "differs": check_lesson(exp, shows)}  # fmt: skip
