@@ -174,3 +174,20 @@ def test_the_time_scale_control_sends_and_follows_the_scale(
     rp.sync(rt.state())
     assert rp.sl_scale.value == 0.2
     rt.submit("set_options", time_scale=1.0).result(10)
+
+
+def test_the_event_replay_outlives_a_reset(rt: LiveRuntime, cut: dict, viewer: LiveViewer) -> None:
+    # (last in this module: it resets the session the others read)
+    rp = viewer.replay
+    rp.sync(rt.state())  # 0.5 s after the cut has passed: its 2 s are copied
+    assert rp.held is not None and rp.held[0] == ("safety cut", cut["t"])
+    rt.submit("reset").result(10)
+    assert wait_until(lambda: rt.published["t"] == 0.0)
+    rp.sync(rt.state())
+    assert rp.event is None and rp.b_event.visible
+    assert "before the last reset" in rp.md_event.content
+    assert rp.replay_event()
+    w = rp.window
+    assert w is not None and w.t_end == pytest.approx(cut["t"] + 0.5, abs=1.5 * rt.T)
+    assert rp.current()[0].t == pytest.approx(w.t_start)  # type: ignore[index]
+    rp.back_to_live()

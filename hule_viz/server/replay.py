@@ -82,22 +82,24 @@ class ReplayWindow:
             return None
         layout, rows, qpos = got
         cols = list(layout.columns)
-        # the energies' minima since the reset: the whole episode's trace (the ring keeps ~65 s)
-        full_cols, full = rt.trace_window(3600.0)
-        if full_cols != cols or not len(full):
-            return None
         t = rows[:, 0]
         stop = len(t) if end is None else int(np.searchsorted(t, end, side="right"))
         start = int(np.searchsorted(t, t[max(stop - 1, 0)] - seconds, side="left"))
         if stop - start < 2:
             return None
+        # the energies' minima and tolerances since the reset: the episode's columns
+        names = [n for n in ("t", "E_c", "E_meas", "delta_true", "delta") if n in cols]
+        episode = rt.episode_columns(names)
+        if episode is None or episode[0] is not layout or not len(episode[1]):
+            return None
+        full = episode[1]
         lo = int(np.searchsorted(full[:, 0], t[start] - 0.25 * rt.T))
         cfg = rt.config()
         env = cfg.env
         running = []
         for energy, depth in (("E_c", "delta_true"), ("E_meas", "delta")):
-            e = _col(cols, full, energy if energy in cols else "E_c")
-            d = np.maximum(_col(cols, full, depth), 0.0)
+            e = _col(names, full, energy if energy in names else "E_c")
+            d = np.maximum(_col(names, full, depth), 0.0)
             peak = np.maximum.accumulate(0.5 * env.k_e * d * d)
             eps = np.maximum(env.eps_min, env.eps_fraction * peak)
             running += [np.minimum.accumulate(np.minimum(e, 0.0))[lo : lo + stop - start],

@@ -25,6 +25,7 @@ __all__ = [
     "ROW_WIDTH",
     "Layout",
     "Layouts",
+    "episode_columns",
     "replay_window",
     "tagged_window",
 ]
@@ -105,6 +106,22 @@ def tagged_window(
         cols = list(layouts.current.columns)
         return cols, np.zeros((0, len(cols)))
     return list(lay.columns), block[:, : len(lay.columns)]
+
+
+def episode_columns(
+    ring: Ring, layouts: Layouts, names: list[str]
+) -> tuple[Layout, np.ndarray] | None:
+    """Columns ``names`` of every row of ``ring``'s episode (at most :attr:`Ring.readable`):
+    (layout, values (k, len(names))); None while the layout is not known or lacks a name."""
+    for _ in range(4):
+        lay = layouts.get(ring.tag)
+        if lay is None or any(n not in lay.columns for n in names):
+            return None
+        idx = np.array([lay.columns.index(n) for n in names])
+        tag, block = ring.last_tagged(ring.cap, 1, idx)
+        if layouts.get(tag) is lay:
+            return lay, block
+    return None
 
 
 def replay_window(

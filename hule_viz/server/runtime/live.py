@@ -477,6 +477,11 @@ class LiveRuntime:
         rows whose pose is kept (the pose ring holds about 16 s); None when there is none."""
         return lay.replay_window(self._rows, self._poses, self._layouts, seconds, self.T)
 
+    def episode_columns(self, names: list[str]) -> tuple[Layout, np.ndarray] | None:
+        """Columns ``names`` of every trace row since the last reset (the ring keeps ~65 s):
+        (layout, values (k, len(names))); None when the episode's trace lacks one."""
+        return lay.episode_columns(self._rows, self._layouts, names)
+
     def config(self) -> SessionConfig:
         """The :class:`~hule_viz.config.SessionConfig` of the live session as last published:
         the configuration at :meth:`start` with the model, plant and live parameters the
@@ -487,10 +492,6 @@ class LiveRuntime:
         return apply_params(cfg, dict(st["params"]))
 
     def scene_info(self) -> dict[str, Any]:
-        """Static geometry for the viewer, republished after resets and wall changes.
-
-        ``normal`` wall outward normal (3,), ``z_e`` [m], ``wall_centre`` (3,) [m],
-        ``wall_half`` (2,) [m], ``wall_enabled``, ``path`` desired path waypoints (k, 3) [m],
-        ``x_start`` hand start (3,) [m], ``t_end`` [s], ``version`` (increments on change).
-        """
+        """Static geometry for the viewer, republished after resets and wall changes: the
+        keys of :func:`~hule_viz.server.runtime.state.scene_info` but ``visual``."""
         return self._scene

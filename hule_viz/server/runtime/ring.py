@@ -109,27 +109,31 @@ class Ring:
         while a reader copies (``cap // 64`` rows: about 1 s at 1 kHz for the live rings)."""
         return self.cap - max(1, self.cap // 64)
 
-    def last(self, rows: int, stride: int = 1) -> np.ndarray:
+    def last(self, rows: int, stride: int = 1, cols: np.ndarray | None = None) -> np.ndarray:
         """A copy of the last ``rows`` rows of the episode (at most :attr:`readable`), every
-        ``stride``-th, newest kept."""
+        ``stride``-th, newest kept; only the columns ``cols`` (indices) when given."""
+        width = self.buf.shape[1] if cols is None else len(cols)
         for attempt in range(4):
             n, start = self.n, self.start
             lo = max(start, n - rows, n - self.readable)
             # align to the newest row so decimated windows end at the latest sample
             lo += (n - 1 - lo) % stride if n > lo else 0
             rows_at = np.arange(lo, n, stride)
-            out = self.buf[rows_at % self.cap]
+            at = rows_at % self.cap
+            out = self.buf[at] if cols is None else self.buf[np.ix_(at, cols)]
             n2 = self.n  # the writer is at row n2 now: rows up to n2 - cap may be overwritten
             if n2 - lo < self.cap:
                 return out
             if attempt == 3:  # a writer that laps the margin every time: the rows still intact
                 return out[rows_at > n2 - self.cap]
-        return np.zeros((0, self.buf.shape[1]))
+        return np.zeros((0, width))
 
-    def last_tagged(self, rows: int, stride: int = 1) -> tuple[int, np.ndarray]:
+    def last_tagged(
+        self, rows: int, stride: int = 1, cols: np.ndarray | None = None
+    ) -> tuple[int, np.ndarray]:
         """``(tag, rows)``: :meth:`last` with the tag of the episode those rows belong to."""
         while True:
             tag = self.tag
-            out = self.last(rows, stride)
+            out = self.last(rows, stride, cols)
             if self.tag == tag:  # no new episode began while copying
                 return tag, out

@@ -6,14 +6,16 @@ session drawn again, the 3D scene and the traces, as slowly as a person needs.
 contact buzz is a 4.5 Hz wobble; the control steps are the same numbers at any scale.
 
 **Replay the last 2 s at 0.05x** appears once the session had a contact, a safety cut or a
-divergence: it copies the 2 s that end :data:`AFTER_EVENT_S` after the latest of them (or
-now, when that is sooner) from the runtime's rings (:class:`~hule_viz.server.replay.ReplayWindow`)
-and plays them twenty times slower. **Scrub the last 10 s** copies the last 10 s and holds the
-newest moment; the **Replay time** slider moves through them, **Replay** plays from there at
-0.05x, pauses, or goes **Back to live**. While a replay is shown the scene, the wall's colour,
-the hand's path and this folder's two plots (contact force; both energies against -eps) show the
-replayed moment; the live session runs on, and the rest of the page follows it. **Export the
-window (.mcap)** writes the copied window as a recording in the Recordings folder.
+divergence: it plays twenty times slower the 2 s that end :data:`AFTER_EVENT_S` after the
+latest of them (or now, when that is sooner), copied from the runtime's rings
+(:class:`~hule_viz.server.replay.ReplayWindow`) once that moment has passed, so the copy
+outlives a reset (the scenario starting again). **Scrub the last 10 s** copies the last 10 s
+and holds the newest moment; the **Replay time** slider moves through them, **Replay** plays
+from there at 0.05x, pauses, or goes **Back to live**. While a replay is shown the scene, the
+wall's colour, the hand's path and this folder's two plots (contact force; both energies
+against -eps) show the replayed moment; the live session runs on, and the rest of the page
+follows it. **Export the window (.mcap)** writes the copied window as a recording in the
+Recordings folder.
 """
 
 from __future__ import annotations
@@ -105,6 +107,8 @@ class ReplayPanel:
         self._lock = threading.Lock()
         self.event: tuple[str, float] | None = None
         """The latest contact, safety cut or divergence: (what, simulated time [s])."""
+        self.held: tuple[tuple[str, float], ReplayWindow] | None = None
+        """The latest event's 2 s, copied once they passed: (event, window)."""
         self._plotted = -1
         self.exported: Path | None = None
         st = runtime.state()
@@ -212,19 +216,25 @@ class ReplayPanel:
 
     def replay_event(self, event: Any = None) -> bool:
         """Replay the 2 s around the latest event at 0.05x; False when there is none."""
-        ev = self.event
-        if ev is None:
+        ev, held = self.event, self.held
+        if held is not None and (ev is None or held[0] == ev):
+            w: ReplayWindow | None = held[1]
+        elif ev is not None:
+            w = self._capture_event(ev)
+        else:
             self.act.notify(event, "No replay", "no contact, safety cut or divergence yet")
             return False
-        what, t_ev = ev
-        end = min(t_ev + AFTER_EVENT_S, float(self.rt.snapshot.t))
-        w = ReplayWindow.capture(self.rt, EVENT_WINDOW_S, end=end,
-                                 reason=f"{what} at t = {t_ev:.3f} s")  # fmt: skip
         if w is None:
             self.act.notify(event, "No replay", "the session has no rows of that moment now")
             return False
         self._start(w, at=w.t_start, play=True, speed=EVENT_SPEED)
         return True
+
+    def _capture_event(self, ev: tuple[str, float]) -> ReplayWindow | None:
+        what, t_ev = ev
+        end = min(t_ev + AFTER_EVENT_S, float(self.rt.snapshot.t))
+        return ReplayWindow.capture(self.rt, EVENT_WINDOW_S, end=end,
+                                    reason=f"{what} at t = {t_ev:.3f} s")  # fmt: skip
 
     def scrub(self, event: Any = None) -> bool:
         """Copy the last 10 s and hold the newest moment; False when there are no rows."""
@@ -326,12 +336,22 @@ class ReplayPanel:
                 if len(onsets):
                     self.event = ("contact", float(rows[onsets[-1], 0]))
         ev = self.event
-        _set(self.b_event, "visible", ev is not None)
-        _set(
-            self.md_event,
-            "content",
-            " " if ev is None else f"Latest: {ev[0]} at t = {ev[1]:.3f} s.",
-        )
+        # copy the event's 2 s once they passed (or the session stopped): it outlives a reset
+        stopped = bool(st.get("paused")) or bool(st.get("diverged"))
+        new = ev is not None and (self.held is None or self.held[0] != ev)
+        if ev is not None and new and (now >= ev[1] + AFTER_EVENT_S or stopped):
+            w = self._capture_event(ev)
+            if w is not None:
+                self.held = (ev, w)
+        held = self.held
+        _set(self.b_event, "visible", ev is not None or held is not None)
+        if ev is not None:
+            text = f"Latest: {ev[0]} at t = {ev[1]:.3f} s."
+        elif held is not None:
+            text = f"Held: {held[0][0]} at t = {held[0][1]:.3f} s, before the last reset."
+        else:
+            text = " "
+        _set(self.md_event, "content", text)
 
     def update(self) -> np.ndarray | None:
         """Redraw the slider, the readout and the plots (viewer thread, at the trace rate);
