@@ -123,12 +123,12 @@ def test_the_viewer_updates_the_page_in_vissers_event_loop(
     seen: list[bool] = []
     update = v.overlays.update
 
-    def spy(snap: Any) -> None:
+    def spy(snap: Any, status: Any = None) -> None:
         try:
             seen.append(asyncio.get_running_loop() is loop)
         except RuntimeError:
             seen.append(False)
-        update(snap)
+        update(snap, status)
 
     v.overlays.update = spy  # type: ignore[method-assign]
     try:
