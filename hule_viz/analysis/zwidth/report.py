@@ -189,8 +189,13 @@ def format_result(result: dict[str, Any]) -> str:
             f"  interval checks at {param} = "
             f"{', '.join(format(c['value'], 'g') for c in result['interval_checks'])}"
         )
-    lines.append(f"  {result['trials']} trials, {result['wall_time_s']:.1f} s wall"
-                 f" ({result.get('cache', 'miss')} cache)")  # fmt: skip
+    cpu = result.get("trial_cpu_s")
+    sweep = result.get("physical_trials")
+    lines.append(f"  {result['trials']} trials"
+                 + (f" ({sweep} physical trials in the sweep)" if sweep else "")
+                 + f", {result['wall_time_s']:.1f} s wall"
+                 + (f", {cpu:.3f} s CPU per trial" if cpu else "")
+                 + f" ({result.get('cache', 'miss')} cache)")  # fmt: skip
     return "\n".join(lines)
 
 
