@@ -297,7 +297,8 @@ class ClientSessions:
             self._by_client[cid] = sid
         if old is not None:
             old.stop()  # the same token's other page stops following the sandbox
-        self._attach(slot, client, label=seat.label, locked=seat.locked, **seat.viewer_kw)
+        self._attach(slot, client, label=seat.label, locked=seat.locked,
+                     on_command=seat.on_command, **seat.viewer_kw)  # fmt: skip
 
     # ------------------------------------------------------------------ browsers
     def _on_connect(self, client: viser.ClientHandle) -> None:
@@ -359,13 +360,16 @@ class ClientSessions:
         *,
         label: str | None = None,
         locked: Callable[[], bool] | None = None,
+        on_command: Callable[[Any], None] | None = None,
         **viewer_kw: Any,
     ) -> None:
         label = label or (
             f"You drive your own session **{slot.sid}** (per-client mode: each browser has its "
             f"own, at most {self.max_clients}; it is freed {self.grace_s:g} s after you leave)."
         )
-        runtime: Any = slot.runtime if locked is None else LockableRuntime(slot.runtime, locked)
+        runtime: Any = slot.runtime
+        if locked is not None:
+            runtime = LockableRuntime(slot.runtime, locked, on_command)
         try:
             viewer = LiveViewer(
                 runtime, self.server, client=client, session_label=label,

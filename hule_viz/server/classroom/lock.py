@@ -18,18 +18,29 @@ class LockableRuntime:
     Args:
         runtime: the :class:`~hule_viz.server.runtime.LiveRuntime`.
         locked: whether the teacher has locked this sandbox's controls now.
+        on_command: called with each command the page sends (not the refused ones): the
+            holder's last activity and the audit log.
     """
 
-    def __init__(self, runtime: Any, locked: Callable[[], bool]) -> None:
+    def __init__(
+        self,
+        runtime: Any,
+        locked: Callable[[], bool],
+        on_command: Callable[[Any], None] | None = None,
+    ) -> None:
         self._rt = runtime
         self._locked = locked
+        self._on_command = on_command
 
     def submit_command(self, cmd: Any) -> Any:
         if self._locked():
             raise ParamError(
                 "locked", "the teacher has locked the controls of this sandbox for now"
             )
-        return self._rt.submit_command(cmd)
+        fut = self._rt.submit_command(cmd)
+        if self._on_command is not None:
+            self._on_command(cmd)
+        return fut
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._rt, name)

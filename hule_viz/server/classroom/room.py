@@ -218,7 +218,19 @@ class Classroom:
             "sees it on the dashboard.",
             viewer_kw={"zwidth_workers": self.quotas.workers},
             locked=lambda: self.is_locked(principal.sid),
+            on_command=lambda cmd: self._page_command(principal, cmd),
         )
+
+    def _page_command(self, principal: Principal, cmd: Any) -> None:
+        """A command from a student's page: their activity, and the audit log (the hand
+        target's drags, many a second, only as activity)."""
+        from hule_viz.commands import SetHandTarget, command_to_dict
+
+        principal.touch()
+        if not isinstance(cmd, SetHandTarget):
+            self.audit.write("page " + command_to_dict(cmd)["kind"], who=principal.name,
+                             role=str(principal.role), key=principal.key, session=principal.sid,
+                             payload=command_to_dict(cmd)["payload"])  # fmt: skip
 
 
 def _is_projector(path: str) -> bool:

@@ -20,6 +20,7 @@ class Seat:
         viewer_kw: extra keyword arguments of that page's LiveViewer (a student's: one Z-width
             worker).
         locked: for a sandbox, a callable saying whether the teacher locked its controls.
+        on_command: for a sandbox, called with each command its page sends.
     """
 
     kind: Literal["sandbox", "projector", "refuse"]
@@ -27,3 +28,4 @@ class Seat:
     label: str = ""
     viewer_kw: dict[str, Any] = field(default_factory=dict)
     locked: Any = None
+    on_command: Any = None
