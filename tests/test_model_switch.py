@@ -121,3 +121,19 @@ def test_the_scene_draws_the_paddle_after_a_switch(server: viser.ViserServer) ->
         assert wait_until(lambda: rt.scene_info()["model"] == "hule7")
         ov.update(rt.snapshot)
         assert ov.mj.body_names == arm
+
+
+@pytest.mark.skipif(not fork_available(), reason="a runtime process needs fork")
+def test_a_process_runtime_records_the_traces_columns_of_the_wider_ring(tmp_path: Path) -> None:
+    from hule_viz.recording import Recorder, load
+
+    with LiveRuntime(_session(), realtime=False, start_paused=True, process=True) as rt:
+        assert rt.rows_ring.buf.shape[1] > len(rt.columns)  # room for another model's trace
+        rec = Recorder(tmp_path)
+        rec.start(None, rt)
+        rt.submit("run_for", duration=0.05).result(30)
+        assert wait_until(lambda: rec.rows >= 50)
+        path = rec.stop()
+    r = load(path)  # its rows' SHA-256 checks out
+    assert list(r.columns) == rt.columns
+    assert np.asarray(r.trace).shape == (50, len(rt.columns))

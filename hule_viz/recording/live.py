@@ -186,7 +186,8 @@ class LiveSource:
             self.error = f"the recorder fell {hi - lo} rows behind the live loop"
             lo = hi - ring.cap + 1
         self.rec.send_events()
-        block = ring.buf[np.arange(lo, hi) % ring.cap]
+        # the ring may be wider than this trace (room for another model's): its columns only
+        block = ring.buf[np.arange(lo, hi) % ring.cap, : len(self.rec.header["columns"])]
         if int(ring.n) - lo >= ring.cap:  # lapped while copying
             self.error = "the live loop overwrote rows before they were read"
         cap.add_block(block)
