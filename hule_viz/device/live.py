@@ -98,6 +98,7 @@ class DeviceLink:
         """Force sent to the device at the last step [N] (hand mode)."""
         self.wall_clamped: list[str] = []
         self.attached = False
+        self._arm_seq: int | None = None  # the re-arm's frame, until a report echoes it
 
     def set_mode(self, mode: str) -> None:
         """``hand`` or ``local`` (raises :class:`ParamError` otherwise)."""
@@ -133,6 +134,20 @@ class DeviceLink:
         """The page's re-arm: clear the host's and the device's latched faults."""
         self.safety.rearm()
         self.device.arm()
+        seq = getattr(self.device, "seq", None)
+        self._arm_seq = int(seq) if seq is not None else None
+
+    def _device_fault(self, st: Any) -> int:
+        """The fault a report carries, 0 for one sent before the device took in the re-arm
+        (its echo precedes the ARM frame's seq, 16-bit wrap-around): those still say
+        "fault" and must not latch the host again."""
+        if st is None:
+            return 0
+        if self._arm_seq is not None:
+            if (int(st.echo_seq) - self._arm_seq) & 0xFFFF >= 0x8000:
+                return 0
+            self._arm_seq = None
+        return int(st.fault)
 
     # ------------------------------------------------------------------ the period
     @property
@@ -164,7 +179,7 @@ class DeviceLink:
             if self._x_dev0 is None:
                 self._x_dev0 = st.position
         last = self.device.latest
-        self.safety.check_link(t, self._t_last_state, last.fault if last else 0)
+        self.safety.check_link(t, self._t_last_state, self._device_fault(last))
         if last is None:
             return
         c = self.coupling
