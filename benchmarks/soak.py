@@ -3,36 +3,33 @@
     python benchmarks/soak.py                      # 30 minutes, four browsers, an API client
     python benchmarks/soak.py --minutes 3
     python benchmarks/soak.py --capacity           # per-client mode: sessions held in real time
+    python benchmarks/soak.py --classroom 3        # a class: benchmarks/soak_classroom.py
 
-**Soak** (default). The server (the page, the shared live session, the API) runs in a child
-process of this script, as ``hule-viz serve`` runs it. Four headless Chromium pages join and
-leave on a schedule (page i is open during seconds [20 i, 20 i + 80) of every 120 s: two to
-four pages at once, each leaving and joining again every two minutes) and an API client changes
-a live parameter every 2 s (``PATCH /api/sessions/live/params``) and reads it back. Printed:
-resident memory of the server (its own process, and with its runtime process) at the start and
-the end; per minute (the last one may be shorter), the tick lateness p99 and max of the
-real-time loop (every tick of that minute), the wall-clock time it dropped, the pages open, the
-memory; errors (the server's ERROR log records, the pages' JavaScript errors, API answers other
-than 2xx) and dropped messages (API changes the session did not show when read back,
-wall-clock time the loop dropped, page websockets closed by the server).
-
-**Start** of the memory figures is the server's ready point: the child's "ready" report, sent
-once :meth:`hule_viz.server.app.ServeApp.start` returned (runtime process forked and stepping,
-trace rings committed, Viser, viewer and API up), before any page or API request. **End**: after
-the last page closed and the API client stopped. RSS is summed over the server and its runtime
-process (pages both map, the 27 MiB trace ring, count twice); PSS splits shared pages between
-them. Nothing subtracted, no collection forced. ``--memlog FILE``: :mod:`hule_viz.server.memlog`.
+**Soak** (default). The server (the page, the shared live session, the API) runs in a child process
+of this script, as ``hule-viz serve`` runs it. Four headless Chromium pages join and leave on a
+schedule (page i is open during seconds [20 i, 20 i + 80) of every 120 s: two to four pages at once,
+each leaving and joining again every two minutes) and an API client changes a live parameter every 2
+s (``PATCH /api/sessions/live/params``) and reads it back. Printed: resident memory of the server
+(its own process, and with its runtime process) at the start and the end; per minute (the last one
+may be shorter), the tick lateness p99 and max of the real- time loop (every tick of that minute),
+the wall-clock time it dropped, the pages open, the memory; errors (the server's ERROR log records,
+the pages' JavaScript errors, API answers other than 2xx) and dropped messages (API changes the
+session did not show when read back, wall-clock time the loop dropped, page websockets closed by the
+server). **Start** of the memory figures is the server's ready point: the child's "ready" report,
+sent once :meth:`hule_viz.server.app.ServeApp.start` returned (runtime process forked and stepping,
+trace rings committed, Viser, viewer and API up), before any page or API request. **End**: after the
+last page closed and the API client stopped. RSS is summed over the server and its runtime process
+(pages both map, the 27 MiB trace ring, count twice); PSS splits shared pages between them. Nothing
+subtracted, no collection forced. ``--memlog FILE``: :mod:`hule_viz.server.memlog`.
 
 **Capacity** (``--capacity``). The server runs in per-client mode
 (:class:`hule_viz.server.clients.ClientSessions`, each session's loop its own SCHED_FIFO child
 process, playing the wall scenario on repeat); k page clients connect one after another (plain
-websocket clients that receive every frame a browser would get and render nothing: the
-browsers of a class run on the students' machines, not the server's). After each join it waits
-``--settle`` s and measures ``--window`` s: the worst session's tick lateness p99. It stops at
-the first k whose worst p99 reaches 1 ms (or ``--max-sessions``) and prints the largest k that
-held, with the bare 1 kHz loop floor of this machine measured beforehand (as
-benchmarks/realtime.py does).
-"""
+websocket clients that receive every frame a browser would get and render nothing: the browsers of a
+class run on the students' machines, not the server's). After each join it waits ``--settle`` s and
+measures ``--window`` s: the worst session's tick lateness p99. It stops at the first k whose worst
+p99 reaches 1 ms (or ``--max-sessions``) and prints the largest k that held, with the bare 1 kHz
+loop floor of this machine measured beforehand (as benchmarks/realtime.py does)."""
 
 from __future__ import annotations
 
@@ -389,7 +386,7 @@ class WsClient(threading.Thread):
             up_direction=(0.0, 0.0, 1.0),
         )  # fmt: skip
         with connect(self.url, subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
-                     max_size=None) as ws:  # fmt: skip
+                     origin=self.url.replace("ws://", "http://"), max_size=None) as ws:  # type: ignore[arg-type]  # fmt: skip
             ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
             while not self.stop_event.is_set():
                 try:
@@ -450,6 +447,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--minutes", type=float, default=30.0, help="soak length [min]")
     ap.add_argument("--capacity", action="store_true", help="per-client capacity instead")
+    ap.add_argument("--classroom", type=int, help="N students: benchmarks/soak_classroom.py")
     ap.add_argument("--max-sessions", type=int, default=8, help="capacity: most sessions tried")
     ap.add_argument("--settle", type=float, default=5.0, help="capacity: wait after a join [s]")
     ap.add_argument("--window", type=float, default=20.0, help="capacity: measurement [s]")
@@ -460,6 +458,8 @@ def main() -> int:
     ap.add_argument("--port", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--api-port", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.classroom:  # a class: benchmarks/soak_classroom.py
+        return __import__("benchmarks.soak_classroom").soak_classroom.main([str(args.classroom)])
     if args.child:
         return _child(args)
     logging.basicConfig(level=logging.WARNING)
