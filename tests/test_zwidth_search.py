@@ -152,3 +152,20 @@ def test_run_zwidth_reports_bands_computed_and_from_the_cache(tmp_path: Path) ->
     again: list[dict] = []
     assert run_zwidth("damping", [1.0, 2.0], on_band=again.append, **kw)["cache"] == "hit"
     assert [b["k_max_bracket"] for b in again] == [p["k_max_bracket"] for p in r["points"]]
+
+
+@pytest.mark.parametrize("model", ["hule7", "paddle"])
+def test_no_finishing_order_changes_a_trial(model: str) -> None:
+    """Trials finished in random orders and bunches, with and without look-ahead: the same
+    points, trial counts and interval checks (a value's criteria start in one round)."""
+    from test_zwidth_lookahead import OracleExecutor
+
+    jobs = {"damping": [0.0, 5.0, 10.0, 15.0, 20.0, 30.0, 45.0, 60.0],
+            "mass": [0.14, 0.28, 0.42, 0.7, 1.12, 1.4]}  # fmt: skip
+    outs = []
+    for seed in range(8):
+        ex = OracleExecutor(seed)
+        out = run_sweeps(ZwidthSettings(model=model), jobs, executor=ex, interval_points=2,
+                         lookahead=seed % 3)  # fmt: skip
+        outs.append({el: (r["points"], r["interval_checks"]) for el, r in out.items()})
+    assert all(o == outs[0] for o in outs[1:])

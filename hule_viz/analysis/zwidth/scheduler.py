@@ -201,14 +201,15 @@ def run_sweeps(
         flying[submit(el, val, k, need, 2)] = (key, delivers(need), [])
 
     def activate(chain: list[Searcher], i: int) -> None:
-        """Start the criteria of value ``i`` whose previous values are done (at the pass's
-        resolution): from the prediction of their results, stepping by the last prediction's
-        error (:func:`.search.predicted_step`); where the previous value's two limits
-        coincided, both from one prediction (their trials are then shared)."""
+        """Start the criteria of value ``i`` once every previous value is done (at the pass's
+        resolution), all at once (so its first round holds both, whatever finished first):
+        from the prediction of their results, stepping by the chain's last prediction's miss
+        (:func:`.search.predicted_step`); where the previous value's two limits coincided,
+        both from one prediction (their trials are then shared)."""
         x, prev = chain[i], chain[:i]
-        ready = [c for c in s.criteria if not x.active(c) and all(y.done_c(c) for y in prev)]
-        if not ready:
-            return
+        if x.active(s.criteria[0]) or not all(y.done for y in prev):
+            return  # both criteria start together, in one round: when every previous value is in
+        ready = list(s.criteria)
         guess = {c: predict([y.k_of(c) for y in prev]) for c in ready}
         step = {c: predicted_step([y.prediction_error(c) for y in prev], s.rel_tol)
                 for c in ready}  # fmt: skip

@@ -46,7 +46,7 @@ ELEMENT_PARAM: dict[str, tuple[str, str]] = {
 K_CAP = 1e5
 """Largest k_e searched [N/m] (the upper end of the k_e parameter range)."""
 
-SEARCH_VERSION = 4
+SEARCH_VERSION = 5
 """Version of the search (bracketing, bisection, prediction), part of the cache key: bump it
 when a change to :mod:`.search` or :mod:`.scheduler` changes which k_e are tried."""
 
