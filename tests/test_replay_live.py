@@ -190,4 +190,9 @@ def test_the_event_replay_outlives_a_reset(rt: LiveRuntime, cut: dict, viewer: L
     w = rp.window
     assert w is not None and w.t_end == pytest.approx(cut["t"] + 0.5, abs=1.5 * rt.T)
     assert rp.current()[0].t == pytest.approx(w.t_start)  # type: ignore[index]
-    rp.back_to_live()
+    # a rebuilt session has other bodies: the replay of the old ones ends, the copy is dropped
+    rt.submit("set_options", plant="ideal").result(30)
+    assert wait_until(lambda: rt.layout is not w.layout)
+    assert rp.current() is None and not rp.active
+    rp.sync(rt.state())
+    assert rp.held is None and not rp.b_event.visible and not rp.sl_t.visible

@@ -177,6 +177,9 @@ class ReplayPanel:
             w = self.window
             if w is None:
                 return None
+            if w.layout is not self.rt.layout:  # the session was rebuilt: other bodies
+                self.window, self.playing = None, False
+                return None
             if self.playing:
                 wall0, sim0 = self._play_from
                 self.cursor = sim0 + self.speed * (time.perf_counter() - wall0)
@@ -312,6 +315,10 @@ class ReplayPanel:
     def sync(self, st: dict[str, Any]) -> None:
         """Follow the session (viewer thread, at the page's sync rate): the time scale, and the
         latest contact, safety cut or divergence that the event button replays."""
+        if self.window is None and self.sl_t.visible:  # a replay ended by a rebuild
+            self.back_to_live()
+        if self.held is not None and self.held[1].layout is not self.rt.layout:
+            self.held = None  # drawn with other bodies than the scene has now
         refused = self.act.take_refused("time_scale")
         scale = float(st.get("time_scale", 1.0))
         if refused or (scale != self.sl_scale.value and not self.act.busy("time_scale")):
