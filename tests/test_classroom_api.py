@@ -4,7 +4,6 @@ size, rate limits) in classroom and loopback mode alike."""
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,6 +23,9 @@ from hule_viz.session import Session
 
 LOCAL = "http://127.0.0.1"
 CODE = "ABC234"
+BURST = (2.0, 10)
+"""The write rate limit of the gate tests (per second, burst): a burst faster than 2/s from
+one token is refused, however slow the machine runs the test (the default is 20/s, 40)."""
 
 
 class Boxes:
@@ -258,7 +260,8 @@ def any_mode(
     """The gate's checks hold in both modes (with the teacher's token in classroom mode)."""
     if request.param == "classroom":
         r, boxes = room
-        app = create_app(None, recordings_dir=tmp_path / "rec", clients=boxes, room=r)
+        app = create_app(None, recordings_dir=tmp_path / "rec", clients=boxes, room=r,
+                         write_rate=BURST)  # fmt: skip
         c = TestClient(app, base_url=LOCAL)
         _join(c, "Ada")
         yield c, _auth(r.teacher.token)
@@ -266,7 +269,8 @@ def any_mode(
     rt = LiveRuntime(Session(SessionConfig(t_reg=0.2, t_f=1.0)), start_paused=True, process=False)
     rt.start()
     try:
-        c = TestClient(create_app(rt, recordings_dir=tmp_path / "rec"), base_url=LOCAL)
+        app = create_app(rt, recordings_dir=tmp_path / "rec", write_rate=BURST)
+        c = TestClient(app, base_url=LOCAL)
         yield c, {}
     finally:
         rt.stop()
@@ -296,13 +300,21 @@ def test_host_origin_body_and_rate_checks_in_every_mode(any_mode: Any) -> None:
     assert c.patch(f"/api/sessions/{sid}/params", content=big, headers=hj).status_code == 413
     chunks = (big[i : i + 65536] for i in range(0, len(big), 65536))
     assert c.patch(f"/api/sessions/{sid}/params", content=chunks, headers=hj).status_code == 413
-    # a burst of PATCHes (empty ones: no waiting for the loop): some 429 with Retry-After
-    def patch(_: int) -> tuple[int, str | None]:
-        r = c.patch(f"/api/sessions/{sid}/params", json={}, headers=h)
-        return r.status_code, r.headers.get("Retry-After")
 
-    with concurrent.futures.ThreadPoolExecutor(8) as pool:
-        answers = list(pool.map(patch, range(120)))
+    # a burst of PATCHes (empty ones: no waiting for the loop): some 429 with Retry-After
+    answers = []
+    for _ in range(40):
+        r = c.patch(f"/api/sessions/{sid}/params", json={}, headers=h)
+        answers.append((r.status_code, r.headers.get("Retry-After")))
     codes = [code for code, _ in answers]
-    assert set(codes) <= {200, 429} and codes.count(200) >= 40, codes
+    assert set(codes) <= {200, 429} and codes[:5] == [200] * 5, codes
     assert 429 in codes and all(int(ra or 0) >= 1 for code, ra in answers if code == 429)
+
+
+def test_405_lists_every_method_of_the_path(any_mode: Any) -> None:
+    c, h = any_mode
+    for path, methods in (("/api/sessions", "GET, POST"), ("/api/sessions/x", "DELETE, GET"),
+                          ("/api/sessions/x/recording", "DELETE, POST"),
+                          ("/api/zwidth", "GET, POST")):  # fmt: skip
+        r = c.options(path, headers=h)
+        assert r.status_code == 405 and r.headers["allow"] == methods, (path, r.headers)

@@ -84,6 +84,27 @@ from hule_viz.server.jobs import JobManager, SessionPool
 __all__ = ["create_app"]
 
 
+def _methods_of(app: FastAPI) -> Callable[[str], list[str]]:
+    """``methods_of(path)``: every method the app's routes answer at ``path`` (from its OpenAPI
+    paths, read once at the first call)."""
+    import re
+
+    table: list[tuple[re.Pattern[str], list[str]]] = []
+
+    def methods_of(path: str) -> list[str]:
+        if not table:
+            for templ, ops in app.openapi()["paths"].items():
+                rx = re.sub(r"\\{[^}]+\\}", "[^/]+", re.escape(templ))
+                table.append((re.compile(f"^{rx}$"), sorted(m.upper() for m in ops)))
+        found: set[str] = set()
+        for rx, methods in table:
+            if rx.match(path):
+                found.update(methods)
+        return sorted(found)
+
+    return methods_of
+
+
 def create_app(
     runtime: Any = None,
     *,
@@ -158,6 +179,7 @@ def create_app(
         app.include_router(module.router)
     app.add_middleware(
         ApiGuard,
+        methods_of=_methods_of(app),
         hosts=hosts or HostPolicy.for_bind("127.0.0.1"),
         room=room,
         writes=RateLimiter(*write_rate) if write_rate else None,

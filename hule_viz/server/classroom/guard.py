@@ -10,6 +10,9 @@ In order, every HTTP request:
    401 missing, 403 wrong role; a student's writes to a locked sandbox are 403;
 5. per token (per address without one) a rate limit: 429 with ``Retry-After``.
 
+A 405 answer's ``Allow`` lists every method of the path (``methods_of``), not only those of the
+first route that matched it.
+
 Every state-changing request is written to the audit log with its status. The principal is
 left in ``request.state.principal`` for the routes' own checks (whose job, which recording).
 """
@@ -62,6 +65,7 @@ class ApiGuard:
         reads: the rate limit of the other requests (None: none).
         body_limit: largest request body [bytes].
         audit: where state-changing requests are logged (None: the room's, or nowhere).
+        methods_of: ``methods_of(path)``, the methods a path answers (for ``Allow`` on 405).
     """
 
     def __init__(
@@ -74,6 +78,7 @@ class ApiGuard:
         reads: RateLimiter | None = None,
         body_limit: int = BODY_LIMIT,
         audit: AuditLog | None = None,
+        methods_of: Any = None,
     ) -> None:
         self.app = app
         self.hosts = hosts
@@ -82,6 +87,7 @@ class ApiGuard:
         self.reads = reads
         self.body_limit = int(body_limit)
         self.audit = audit if audit is not None else getattr(room, "audit", None)
+        self.methods_of = methods_of
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] == "websocket":  # the API serves none
@@ -146,15 +152,20 @@ class ApiGuard:
                 )  # fmt: skip
                 return
         scope.setdefault("state", {})["principal"] = principal
-        if method not in MUTATING:
-            await self.app(scope, receive, send)
-            return
         seen: dict[str, int] = {}
 
         async def send_seen(message: dict[str, Any]) -> None:
             if message["type"] == "http.response.start":
                 seen["status"] = int(message["status"])
+                if message["status"] == 405 and self.methods_of is not None:
+                    allow = ", ".join(self.methods_of(path))
+                    kept = [(k, v) for k, v in message.get("headers", []) if k.lower() != b"allow"]
+                    message = {**message, "headers": [*kept, (b"allow", allow.encode())]}
             await send(message)
+
+        if method not in MUTATING:
+            await self.app(scope, receive, send_seen)
+            return
 
         try:
             await self.app(scope, receive, send_seen)
