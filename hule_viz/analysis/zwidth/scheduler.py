@@ -1,12 +1,12 @@
 """The sweep's event loop: every (element, value) search of a job list over one executor.
 
-The values of each element form a chain in the given order: each criterion of a value starts
-from the prediction of the previous values' results (:func:`.search.predict`), so its search
-begins once the previous value's search of that criterion is done. Trials at value 0 are the
-same experiment for every element (no element) and are shared. Trials that finish together are
-handled in a fixed order, and a criterion learns only from the k_e it asked for, so the
-results do not depend on the executor, the number of workers or the machine's load.
-"""
+The values of each element form a chain in the given order: a value's criteria start together,
+from the predictions of the previous values' results (:func:`.search.predict`), once every
+previous value's search is done (coarse to fine: done at the coarse resolution; the
+refinement then runs every value at once). Trials at value 0 are the same experiment for every
+element (no element) and are shared. Trials that finish together are handled in a fixed order,
+and a search narrows its brackets once a round of its own trials is in, so the results do not
+depend on the executor, the number of workers or the machine's load."""
 
 from __future__ import annotations
 
