@@ -148,7 +148,8 @@ def summarize(session: Any) -> dict[str, Any]:
 
     Keys: those of :func:`judge` (``passive``, ``passive_measured``, ``stable``, ``E_c_min`` /
     ``E_c_end`` / ``eps``, ``E_meas_min`` / ``E_meas_end`` / ``eps_meas`` [J], ``f_max`` [N],
-    ``diverged``, ``diverge_reason``, ``safety_cut``, ``stability``, ``contact_entries``),
+    ``diverged``, ``diverge_reason``, ``safety_cut``, ``nal_skipped`` (adaptation steps skipped
+    as overflowing), ``stability``, ``contact_entries``),
     ``rms`` and ``max_err`` (mm, deg, N m), ``sim_time_s``, ``wall_time_s``,
     ``realtime_factor`` and the run's parameters.
     """
@@ -189,6 +190,7 @@ def summarize(session: Any) -> dict[str, Any]:
         "diverged": v["diverged"],
         "diverge_reason": v["diverge_reason"],
         "safety_cut": v["safety_cut"],
+        "nal_skipped": _nal_skipped(session.controller),
         "stability": v["stability"],
         "contact_entries": v["contact_entries"],
         "controller": session.cfg.controller,
@@ -199,6 +201,12 @@ def summarize(session: Any) -> dict[str, Any]:
         "m_d": session.cfg.env.m_d,
         "t_f": session.cfg.t_f,
     }
+
+
+def _nal_skipped(controller: Any) -> int:
+    """Natural-adaptation steps the controller skipped because they would overflow (0 for a
+    controller without the NAL)."""
+    return sum(int(getattr(getattr(controller, k, None), "clipped", 0)) for k in ("rb", "act"))
 
 
 def light(

@@ -305,8 +305,9 @@ class NaturalAdaptation:
     discrete loop overshoot; a persistently mis-signed or uncorrelated large ``s`` can drive the
     Riccati-like law to overflow (``L' ~ L^2``). Such a step is not taken: the estimate stays at
     its last value, which is physically consistent and bounded, and :attr:`clipped` counts the
-    steps skipped (logged once per reset). The adaptation never ends a run; what a device does
-    when its loop goes unstable (saturation, a safety cut) is the plant's business.
+    steps skipped (logged once per reset; the run's summary reports ``nal_skipped``). The
+    adaptation never ends a run; what a device does when its loop goes unstable (saturation, a
+    safety cut) is the plant's business.
 
     Args:
         phi0: (n, 10) or (10,) initial estimates; each must be physically consistent.
@@ -487,7 +488,7 @@ class NaturalAdaptation:
     def _clip(self, why: str) -> None:
         """Skip this step (the estimate stays bounded at its last value) and count it."""
         if self.clipped == 0:
-            logger.warning("natural adaptation: %s; the step was skipped, the estimate kept", why)
+            logger.info("natural adaptation: %s; the step was skipped, the estimate kept", why)
         self.clipped += 1
 
     def bregman(self, L_true: ArrayLike) -> FloatArray:

@@ -33,9 +33,11 @@ the port energy, a view only a simulation has. ``E_meas`` is the same integral o
 the device has, the MEASURED penetration the wall force is computed from and the force
 commanded: the force held over the last interval times the sampled penetration change over
 that interval, E_meas(k) = sum_j f_c,j-1 (delta_j - delta_j-1). It is what the device's own
-passivity observer computes and what the paper plots (Fig. 4); on a rigid device with link-side
-encoders the two agree to the encoder step, on a compliant one with motor-side encoders they
-differ by what the transmission stores and returns (docs/lessons.md).
+passivity observer computes and what the paper plots (Fig. 4). On a rigid device with
+link-side encoders the two agree in sign and verdict on a wall well inside its limit; near the
+limit the measured one also books the sampling's own leak (the held force against the sampled
+steps), so it is the stricter. On a compliant device with motor-side encoders they differ by
+what the transmissions store and return (docs/lessons.md).
 
 When the device's safety layer cuts the drives (:mod:`hule_viz.sim.safety`), :meth:`mute`
 silences the wall: it renders no force, so both energies stop moving.
