@@ -18,7 +18,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, create_model
 
 from hule_viz.params import TABLE, ParamSpec
 
-__all__ = ["BODY", "Int", "body_model", "response_model", "spec_field"]
+__all__ = ["BODY", "Int", "body_model", "int_in", "response_model", "spec_field"]
 
 BODY = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 """Request bodies: unknown fields, NaN, infinities, strings for numbers are refused."""
@@ -35,6 +35,13 @@ Int = Annotated[int, BeforeValidator(_integral)]
 """An integer; a float with no fractional part (56.0) is accepted, booleans and "56" are not."""
 
 
+def int_in(lo: int, hi: int) -> Any:
+    """:data:`Int` in [lo, hi]; the bounds come first so that the schema says ``minimum`` and
+    ``maximum`` (after the validator pydantic would write ``ge``/``le``, which JSON Schema
+    ignores)."""
+    return Annotated[int, Field(ge=lo, le=hi), BeforeValidator(_integral)]
+
+
 def _request_type(spec: ParamSpec) -> Any:
     """The type a request value of ``spec`` must have."""
     t: Any
@@ -43,7 +50,7 @@ def _request_type(spec: ParamSpec) -> Any:
         if spec.allow_inf:
             t = t | Literal["inf"]
     elif spec.kind == "int":
-        t = Annotated[Int, Field(ge=int(spec.lo), le=int(spec.hi))]
+        t = int_in(int(spec.lo), int(spec.hi))
     elif spec.kind == "vector":
         item = Annotated[float, Field(ge=spec.lo, le=spec.hi)]
         t = Annotated[list[item], Field(min_length=spec.size, max_length=spec.size)]  # type: ignore[valid-type]

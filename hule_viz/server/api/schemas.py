@@ -16,7 +16,7 @@ from pydantic import BaseModel, Field, ValidationInfo, create_model, field_valid
 
 from hule_viz.commands import COMMAND_KINDS
 from hule_viz.params import TABLE, live_params
-from hule_viz.server.api.fields import BODY, Int, body_model, response_model, spec_field
+from hule_viz.server.api.fields import BODY, Int, body_model, int_in, response_model, spec_field
 
 MAX_TRACE_VALUES = 4_000_000
 """Most numbers one trace response carries (rows x columns); ask for a larger decimate."""
@@ -120,6 +120,11 @@ class SessionInfo(BaseModel):
     lateness_p99_ms: float | None = Field(None, description="live only: tick lateness [ms]")
     model: str | None = Field(None, description="MJCF model")
     params: Params  # type: ignore[valid-type]
+    device: dict[str, Any] | None = Field(
+        None, description="live only: the device port's block (docs/device_port.md): "
+        '"connected", "url", "mode", round trip "rtt_ms_p50"/"rtt_ms_p99" [ms], "lost", '
+        '"cuts", "fault", the device\'s own "device" report; null: headless',
+    )
 
 
 class CommandResult(BaseModel):
@@ -163,10 +168,8 @@ class RecordingStart(BaseModel):
         pattern=ID_PATTERN,
         description="file name without suffix (letters, digits, _ - .); default: time-stamped",
     )
-    decimate: Int | None = Field(
+    decimate: int_in(1, 1000) | None = Field(  # type: ignore[valid-type]
         None,
-        ge=1,
-        le=1000,
         description="store every n-th trace row (every row is hashed, so replay still checks "
         "all of them); default: LIVE_DECIMATE (10: 100 Hz stored, ~2 MB per minute) for the "
         "live session, 1 for a headless one",
