@@ -82,10 +82,13 @@ def event_command(kind: str, payload: dict[str, Any] | None) -> Command | None:
 
     Raises:
         ParamError: the payload is not valid here (a parameter's range changed since).
-        RecordingError: an unknown kind.
+        RecordingError: an unknown kind, or a device command (docs/device_port.md).
     """
     if kind in LEGACY_PASSIVE_KINDS or kind in _CLOCK_KINDS:
         return None  # run_for {} of format 1 had no duration: the rows say how far it ran
+    if kind == "device":  # its forces came from a person's hand (the /device topic keeps them)
+        raise RecordingError("a haptic device drove this recording's hand: a replay cannot "
+                             "recompute what the device did (its stream is the /device topic)")
     try:
         cmd = parse_command(kind, from_json(dict(payload or {})))
     except ParamError as exc:

@@ -10,6 +10,9 @@ Topics (see ``docs/recording.md``):
 ``/events``
     One JSON message per command (``{"step", "t", "kind", "payload", "source",
     "diverged"}``), JSON-schema described.
+``/device``
+    Only when a haptic device was attached (docs/device_port.md): its rows per control step,
+    float64 little-endian, one message per block (:mod:`hule_viz.recording.devicestream`).
 ``/hulerec/blocks``
     One JSON message per flush: ``first_row``, ``rows``, ``sha256`` (of all those rows as
     float64 little-endian, stored or not), ``stored_first``, ``stored``, ``stored_sha256``
@@ -45,6 +48,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from hule_viz.jsonable import to_json
+from hule_viz.recording.devicestream import DEVICE_COLUMNS, DEVICE_TOPIC
 from hule_viz.recording.format import PARTIAL, RecordingError
 from hule_viz.recording.hashing import row_bytes
 from hule_viz.recording.rowcodec import SCHEMA_NAME, RowCodec
@@ -158,6 +162,8 @@ class McapFile:
         self._block_stored_sha = hashlib.sha256()
         self._last_t = 0.0
         self._ev_mark = 0
+        self.device_ch: int | None = None
+        self.device_rows = 0
         self.flush()
 
     def add_rows(self, block: np.ndarray, *, hashed: bool = False) -> None:
@@ -185,6 +191,18 @@ class McapFile:
                 add(ch, ns, enc[j].tobytes(), ns, sequence=seq + j)
             self.stored += len(keep)
             self._last_t = float(keep[-1, 0])
+
+    def add_device(self, rows: np.ndarray) -> None:
+        """Store device rows (``step`` first, :data:`DEVICE_COLUMNS`) on ``/device``."""
+        if not len(rows):
+            return
+        if self.device_ch is None:  # the topic exists only once a device was attached
+            meta = {"columns": json.dumps(DEVICE_COLUMNS), "dtype": "<f8"}
+            self.device_ch = self.writer.register_channel(DEVICE_TOPIC, "hulerec.f64", 0, meta)
+        ns = _ns(int(rows[0, 0]), self.period)
+        data = np.ascontiguousarray(rows, dtype="<f8").tobytes()
+        self.writer.add_message(self.device_ch, ns, data, ns, sequence=self.device_rows)
+        self.device_rows += len(rows)
 
     def add_event(self, ev: dict[str, Any]) -> None:
         ns = _ns(int(ev["step"]), self.period)
@@ -263,6 +281,8 @@ class McapWriter:
         self._mcap: McapFile | None = None
         self.poll: Callable[[], None] | None = None
         """Called in the writer thread before each flush (the recorder's hand-over)."""
+        self.device: Any = None
+        """A :class:`~hule_viz.recording.devicestream.DeviceStream` read before each flush."""
 
     @property
     def stored(self) -> int:
@@ -322,6 +342,8 @@ class McapWriter:
                     if self.poll is not None and not stop:
                         self.poll()
                     stop = self._drain() or stop
+                    if self.device is not None:  # the device rows of the steps written
+                        self._mcap.add_device(self.device.take(self._mcap.rows))
                     self._mcap.add_block()
                     self._mcap.flush()
                     last = time.monotonic()
@@ -357,6 +379,7 @@ class McapWriter:
             "rows_stored": m.stored,
             "trace_sha256": m.sha.hexdigest(),
             "event_messages": m.events,
+            **({"device_rows": m.device_rows} if m.device_rows else {}),
         }
         try:
             m.finish(header)

@@ -26,6 +26,7 @@ from typing import Any
 from hule_viz.commands import Command, SetOptions, command_to_dict, parse_command
 from hule_viz.errors import ParamError
 from hule_viz.jsonable import to_json
+from hule_viz.recording.devicestream import attach_device_stream
 from hule_viz.recording.eventlog import EventLog
 from hule_viz.recording.format import DEFAULT_DIR, RecordingError, utc_now
 from hule_viz.recording.hashing import RowCapture
@@ -247,6 +248,7 @@ class Recorder:
         self._header = header
         w = self._writer
         w.begin(header)
+        attach_device_stream(w, self._runtime)  # a device's rows, when one is attached
         self._capture = make_capture(w, session.trace.width, self.decimate, self._hand_over)
         self._log_book = EventLog(w if isinstance(w, McapWriter) else None)
         self._t_wall0 = time.perf_counter()

@@ -70,8 +70,11 @@ def rebuild_session(rec: Recording) -> Session:
     """A fresh session with the recording's configuration at its start.
 
     Raises:
-        RecordingError: the configuration is not valid here.
+        RecordingError: the configuration is not valid here, or a haptic device drove the
+            recorded hand (its ``/device`` topic, docs/device_port.md): no replay recomputes it.
     """
+    if rec.header.get("device_rows"):
+        raise RecordingError(f"{rec.path}: a haptic device drove its hand (the /device topic)")
     try:
         cfg = SessionConfig.from_dict(from_json(rec.header["config"]))
         return Session(cfg)

@@ -73,6 +73,7 @@ def session_info(
         "lateness_p99_ms": _finite_or_none(status.get("lateness_p99_ms")),
         "model": status.get("model"),
         "params": to_json(status.get("params", {})),
+        "device": to_json(status.get("device")),
     }
 
 
