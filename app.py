@@ -1,6 +1,7 @@
 """Start the hule_viz demo: the controlled exoskeleton in real time, in the browser.
 
     python app.py            # hule-viz serve --plant able: http://127.0.0.1:8080 (API on :8000)
+    python app.py --classroom --host 0.0.0.0   # a class on the LAN: join code, teacher's URL
 
 The demo runs the ABLE-like device (``--plant able``: loop delay, current-loop lag, compliant
 transmissions, friction, soft cuffs; docs/device.md), on which the paper's phenomena appear;
