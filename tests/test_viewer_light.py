@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import time
 from collections.abc import Iterator
 from concurrent.futures import Future
 from typing import Any
@@ -23,7 +24,7 @@ from hule_viz.params import TABLE
 from hule_viz.plant_config import plant_fields
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer import LiveViewer
-from hule_viz.server.viewer.actions import Actions
+from hule_viz.server.viewer.actions import ECHO_S, Actions
 from hule_viz.server.viewer.overlays import (
     COLOUR_ACTIVE,
     COLOUR_CONTACT,
@@ -222,9 +223,12 @@ def test_k_e_minus_5_reverts_and_its_clamp_is_not_applied(viewer: LiveViewer) ->
     c.sliders["k_e"].value = 0.0  # the box's clamp on blur
     c._slider_cb("k_e")(_Event())
     assert c.sliders["k_e"].value == k_e
+    c._slider_cb("k_e")(_Event())  # the browser may send its clamp twice
+    assert c.sliders["k_e"].value == k_e
     rt.submit("step", n=1).result(10)  # a command after: the echo was not queued before it
     assert rt.published["params"]["k_e"] == k_e
-    c.sliders["k_e"].value = 0.0  # a person's 0
+    time.sleep(ECHO_S)
+    c.sliders["k_e"].value = 0.0  # a person's 0, later
     c._slider_cb("k_e")(_Event())
     assert wait_until(lambda: rt.published["params"]["k_e"] == 0.0, 5.0)
     rt.submit("set_params", k_e=k_e).result(10)
@@ -302,5 +306,19 @@ def test_a_value_beyond_the_sliders_range_is_shown_not_clamped(viewer: LiveViewe
     rt.submit("set_params", k_e=20000.0).result(10)
     assert wait_until(lambda: c.sliders["k_e"].value == 20000.0, 5.0)
     assert c.sliders["k_e"].max >= 20000.0
+    rt.submit("set_params", k_e=k_e).result(10)
+    assert wait_until(lambda: c.sliders["k_e"].value == k_e, 5.0)
+    # typed into the box: taken, the slider widened at once, its clamp on blur dropped
+    time.sleep(ECHO_S)
+    c.sliders["k_e"].max = hi
+    c.sliders["k_e"].value = 30000.0
+    c._slider_cb("k_e")(_Event())
+    assert c.sliders["k_e"].max >= 30000.0
+    assert wait_until(lambda: rt.published["params"]["k_e"] == 30000.0, 5.0)
+    c.sliders["k_e"].value = hi  # the box's clamp to the old end, sent before the widening
+    c._slider_cb("k_e")(_Event())
+    assert c.sliders["k_e"].value == 30000.0
+    rt.submit("step", n=1).result(10)
+    assert rt.published["params"]["k_e"] == 30000.0
     rt.submit("set_params", k_e=k_e).result(10)
     assert wait_until(lambda: c.sliders["k_e"].value == k_e, 5.0)

@@ -6,9 +6,10 @@ and sends it to the runtime; a refusal or a failure shows as a notification in t
 caused it, naming the parameter and its valid range. A refused command marks the controls
 that sent it (``controls``): the panel that owns them puts them back to the session's values at
 its next sync (:meth:`Actions.take_refused`, in the viewer thread), so a field never keeps a
-value the session did not take. A refused value out of a slider's range is followed, when its
-box loses focus, by the browser's own clamp of it to the slider's end: that echo is not a
-choice, and :meth:`Actions.is_clamp_echo` tells the panel to drop it.
+value the session did not take. A value out of a slider's range (typed into its box) may be
+followed, when the box loses focus before the session's answer arrives, by the browser's own
+clamp of it to the slider's end: that echo is not a choice, and :meth:`Actions.is_clamp_echo`
+tells the panel to drop it.
 """
 
 from __future__ import annotations
@@ -30,8 +31,11 @@ log = logging.getLogger(__name__)
 TOUCH_HOLD_S = 0.5
 """How long a control a page moved is left alone by the sync from the session [s]."""
 
-ECHO_S = 3.0
-"""How long after a refused out-of-range value its clamp to the slider's end is dropped [s]."""
+ECHO_S = 10.0
+"""How long after an out-of-range value its clamp to the slider's end is dropped [s]: the
+clamp comes when the box loses focus before the session's answer reached the browser (a
+loaded browser was measured sending it 4.2 s after the value); a person's own choice of that
+end within this time is put back too (choose it again after it)."""
 
 
 class Actions:
@@ -79,23 +83,26 @@ class Actions:
                 self._refused.add(k)
                 self._touched.pop(k, None)
 
-    def expect_clamp(self, key: str, handle: Any, refused: float) -> None:
-        """A value ``refused`` was refused for slider ``handle`` (control ``key``): if it lies
-        outside the slider's range, the browser clamps it to the nearest end when the box
-        loses focus; remember that end for :data:`ECHO_S`."""
+    def expect_clamp(self, key: str, handle: Any, value: float) -> None:
+        """``value`` came from slider ``handle`` (control ``key``): if it lies outside the
+        slider's range (typed into its box), the browser clamps it to the nearest end when the
+        box loses focus before the session's answer arrives; remember that end for
+        :data:`ECHO_S`."""
         lo, hi = float(handle.min), float(handle.max)
-        if refused < lo or refused > hi:
+        if value < lo or value > hi:
             with self._lock:
-                self._echo[key] = (lo if refused < lo else hi, time.perf_counter())
+                self._echo[key] = (lo if value < lo else hi, time.perf_counter())
 
     def is_clamp_echo(self, key: str, value: float) -> bool:
-        """True (once) if ``value`` from control ``key`` is the browser's clamp of a value
-        just refused (:meth:`expect_clamp`), not a person's choice."""
+        """True if ``value`` from control ``key`` is the browser's clamp of an out-of-range
+        value it sent in the last :data:`ECHO_S` (:meth:`expect_clamp`; the browser may send
+        the clamp more than once), not a person's choice."""
         with self._lock:
-            echo = self._echo.pop(key, None)
-        return (
-            echo is not None and float(value) == echo[0] and time.perf_counter() - echo[1] < ECHO_S
-        )
+            echo = self._echo.get(key)
+            if echo is not None and time.perf_counter() - echo[1] >= ECHO_S:
+                del self._echo[key]
+                echo = None
+        return echo is not None and float(value) == echo[0]
 
     def take_refused(self, *keys: str) -> bool:
         """True if one of ``keys`` was refused since the last call (the caller puts the

@@ -13,6 +13,7 @@ are ignored, so there is no feedback loop.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -211,6 +212,7 @@ class SessionControls:
         controllers: list[str],
     ) -> None:
         self.act = actions
+        self._cb_lock = threading.Lock()
         gui = server.gui
         params = state["params"]
         self.specs: dict[str, SliderSpec] = {}
@@ -264,18 +266,22 @@ class SessionControls:
         def cb(event: Any) -> None:
             if event.client_id is None:  # set from Python: no feedback loop
                 return
-            param = self.specs[key].param
-            value = float(self.sliders[key].value)
-            if self.act.is_clamp_echo(key, value):  # the browser's clamp of a refused value
-                self._revert(param)
-                return
-            self.act.touch(key)
-            fut = self.act.submit(
-                event, "set_params", controls=self._keys[param], **{param: self._value_of(key)}
-            )
-            if fut is None:  # refused at once: show the session's value again now
-                self.act.expect_clamp(key, self.sliders[key], value)
-                self._revert(param)
+            param, handle = self.specs[key].param, self.sliders[key]
+            with self._cb_lock:  # one control change at a time, in the order they came
+                value = float(handle.value)
+                if self.act.is_clamp_echo(key, value):  # the browser's clamp of a typed value
+                    self._revert(param)
+                    return
+                self.act.expect_clamp(key, handle, value)
+                self.act.touch(key)
+                fut = self.act.submit(
+                    event, "set_params", controls=self._keys[param],
+                    **{param: self._value_of(key)},
+                )  # fmt: skip
+                if fut is None:  # refused at once: show the session's value again now
+                    self._revert(param)
+                else:  # taken (beyond the slider, inside the parameter's range): widen it
+                    set_quiet(handle, value)
 
         return cb
 

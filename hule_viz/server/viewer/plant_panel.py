@@ -89,7 +89,8 @@ class PlantPanel:
             )
         self.dd_profile.on_update(self._on_profile)
         for name, handle in self.handles.items():
-            handle.on_update(self._field_cb(name))
+            if not self.meta[name].get("choices"):  # a slider: a value can be typed
+                handle.on_update(self._field_cb(name))
         b_apply.on_click(self.apply)
         self._seen = (profile, dict(state.get("plant_set") or {}))
         self._shown = self._seen
@@ -127,12 +128,14 @@ class PlantPanel:
             if self.act.is_clamp_echo(f"plant.{name}", value):  # the browser's clamp
                 self._put_back(name)
                 return
+            self.act.expect_clamp(f"plant.{name}", handle, float(value))
             try:
                 make_plant_config(str(self.dd_profile.value), {name: value})
             except ParamError as exc:
-                self.act.expect_clamp(f"plant.{name}", handle, float(value))
                 self._put_back(name)
                 self.act.notify(event, "Not applied", str(exc))
+                return
+            set_quiet(handle, value)  # beyond the slider, inside the field's range: widen it
 
         return cb
 
