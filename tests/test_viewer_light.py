@@ -24,7 +24,8 @@ from hule_viz.params import TABLE
 from hule_viz.plant_config import plant_fields
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer import LiveViewer
-from hule_viz.server.viewer.actions import ECHO_S, Actions
+from hule_viz.server.viewer import actions as actions_module
+from hule_viz.server.viewer.actions import Actions
 from hule_viz.server.viewer.overlays import (
     COLOUR_ACTIVE,
     COLOUR_CONTACT,
@@ -208,10 +209,17 @@ def test_every_slider_puts_a_refused_value_back(viewer: LiveViewer) -> None:
     assert viewer.rt.published["params"] == params  # nothing was applied
 
 
-def test_k_e_minus_5_reverts_and_its_clamp_is_not_applied(viewer: LiveViewer) -> None:
+ECHO_S = 0.3
+"""The clamp-echo window in these tests [s] (the page's is longer: a loaded browser's blur)."""
+
+
+def test_k_e_minus_5_reverts_and_its_clamp_is_not_applied(
+    viewer: LiveViewer, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """-5 typed into k_e's box: refused, the box shows the session's k_e at once; the browser
     then clamps -5 to the slider's 0 when the box loses focus, an echo that is not applied; a
     0 chosen afterwards is."""
+    monkeypatch.setattr(actions_module, "ECHO_S", ECHO_S)
     rt, c = viewer.rt, viewer.controls
     k_e = rt.published["params"]["k_e"]
     assert k_e > 0.0
@@ -296,9 +304,12 @@ def test_a_plant_field_set_back_to_the_profile_drops_its_override(viewer: LiveVi
     assert wait_until(lambda: rt.published["plant"] == "ideal")
 
 
-def test_a_value_beyond_the_sliders_range_is_shown_not_clamped(viewer: LiveViewer) -> None:
+def test_a_value_beyond_the_sliders_range_is_shown_not_clamped(
+    viewer: LiveViewer, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """k_e = 20000 N/m from the API (inside the parameter's range, beyond the slider's): the
     slider widens to show it rather than its end (which would be another k_e)."""
+    monkeypatch.setattr(actions_module, "ECHO_S", ECHO_S)
     rt, c = viewer.rt, viewer.controls
     k_e = rt.published["params"]["k_e"]
     hi = c.sliders["k_e"].max
