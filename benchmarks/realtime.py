@@ -322,6 +322,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             page = browser.new_page(viewport={"width": 1600, "height": 900})
+            page.set_default_timeout(LOAD_TIMEOUT_MS)  # waits for the page; not measured
             page.on("websocket", lambda ws: ws.on("framereceived", frames.on_frame))
             page.goto(app.url)
             page.wait_for_selector("canvas", timeout=LOAD_TIMEOUT_MS)
