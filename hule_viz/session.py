@@ -212,10 +212,7 @@ class Session:
         self.controller.reset(Measurement(s.t, s.q, s.qd, x, R, J, J @ s.qd, s.f_h, np.zeros(6)))
 
     def _sync_wall_geom(self) -> None:
-        """Move the drawn wall (a visual plane whose position is a point of its surface).
-
-        It is a geom of the plant's visual model (the physics model has no geoms).
-        """
+        """Move the drawn wall: a plane geom of the plant's visual model (the physics has none)."""
         gid = self.robot.wall_geom_id
         if gid < 0:
             return
@@ -416,7 +413,8 @@ class Session:
         asked, so they change nothing and return ``{"paused", "headless": True}``.
         ``SetOptions``: ``scenario``/``controller`` as in ``SetParams``; ``model``, ``plant``,
         ``plant_set`` rebuild the session (new plant, controller and trace) and return the
-        new ``params_of`` configuration; ``loop_scenario`` is refused (live runtime only).
+        new ``params_of`` configuration; ``loop_scenario`` and ``time_scale`` are refused (live
+        runtime only).
 
         Raises:
             ParamError: an invalid command (nothing applied).
@@ -442,6 +440,8 @@ class Session:
         raise ParamError("kind", f"not a command: {cmd!r}")
 
     def _set_options(self, cmd: SetOptions) -> dict[str, Any]:
+        if cmd.time_scale is not None:
+            raise ParamError("time_scale", "only the live runtime has a wall clock to scale")
         if cmd.loop_scenario is not None:
             raise ParamError(
                 "loop_scenario", "only the live runtime loops a scenario; a headless session "

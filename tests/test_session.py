@@ -175,3 +175,14 @@ def test_the_wall_uses_the_plants_acceleration_estimator() -> None:
     assert np.any(runs["accelerometer"] != 0.0)
     assert not np.array_equal(runs["filtered"], runs["accelerometer"])
     assert np.corrcoef(runs["filtered"], runs["accelerometer"])[0, 1] > 0.0  # same sign
+
+
+def test_a_headless_session_refuses_a_time_scale() -> None:
+    """time_scale scales a wall clock: only the live runtime has one (nothing echoed and
+    ignored)."""
+    from hule_viz.commands import parse_command
+
+    s = Session(SessionConfig())
+    with pytest.raises(ParamError) as exc:
+        s.apply(parse_command("set_options", {"time_scale": 0.5}))
+    assert exc.value.name == "time_scale"
