@@ -26,8 +26,11 @@ from hule_viz.params import live_params, validate_param
 
 __all__ = [
     "COMMAND_KINDS",
+    "DEVICE_ACTIONS",
+    "DEVICE_MODES",
     "TIME_SCALE_RANGE",
     "Command",
+    "DeviceCommand",
     "Pause",
     "Play",
     "Reset",
@@ -122,6 +125,28 @@ class SetOptions:
         return self.model is not None or self.plant is not None or self.plant_set is not None
 
 
+DEVICE_ACTIONS: tuple[str, ...] = ("connect", "disconnect", "mode", "rearm")
+"""Actions of :class:`DeviceCommand`."""
+DEVICE_MODES: tuple[str, ...] = ("hand", "local")
+"""Modes of the device port (docs/device_port.md): the device is the hand, or its firmware
+renders the wall itself."""
+
+
+@dataclass(frozen=True)
+class DeviceCommand:
+    """Live runtime only: the device port (docs/device_port.md).
+
+    ``action``: ``connect`` (``url``: ``serial:///dev/ttyACM0``, ``udp://HOST:PORT`` or
+    ``haply://HOST:PORT``; ``mode`` :data:`DEVICE_MODES`, default hand), ``disconnect``,
+    ``mode`` (``mode``) or ``rearm`` (clear a latched fault; the force returns through the
+    soft start). A headless session has no device port and refuses it.
+    """
+
+    action: str
+    url: str | None = None
+    mode: str | None = None
+
+
 TIME_SCALE_RANGE: tuple[float, float] = (0.01, 1.0)
 """Valid live time scales (simulated seconds per wall-clock second)."""
 
@@ -143,7 +168,9 @@ def check_time_scale(value: Any) -> float:
     return x
 
 
-Command = SetParams | Reset | SetHandTarget | Step | RunFor | Play | Pause | SetOptions
+Command = (
+    SetParams | Reset | SetHandTarget | Step | RunFor | Play | Pause | SetOptions | DeviceCommand
+)
 """Any command."""
 
 _KINDS: dict[str, type[Any]] = {
@@ -155,6 +182,7 @@ _KINDS: dict[str, type[Any]] = {
     "play": Play,
     "pause": Pause,
     "set_options": SetOptions,
+    "device": DeviceCommand,
 }
 COMMAND_KINDS: tuple[str, ...] = tuple(_KINDS)
 """The wire names of the commands."""
@@ -211,12 +239,36 @@ def _options(payload: Mapping[str, Any]) -> SetOptions:
     return SetOptions(**clean)
 
 
+def _device(payload: Mapping[str, Any]) -> DeviceCommand:
+    action, url, mode = payload.get("action"), payload.get("url"), payload.get("mode")
+    if not isinstance(action, str) or action not in DEVICE_ACTIONS:
+        raise ParamError("action", f"{action!r}: one of {', '.join(DEVICE_ACTIONS)}")
+    if action == "connect":
+        if not isinstance(url, str) or not url.strip():
+            raise ParamError(
+                "url", "'connect' needs a device URL: serial:///dev/ttyACM0, udp://HOST:PORT "
+                "or haply://HOST:PORT",
+            )  # fmt: skip
+        url = url.strip()
+    elif url is not None:
+        raise ParamError("url", f"only 'connect' takes a url, not {action!r}")
+    if action == "mode" and mode is None:
+        raise ParamError("mode", f"'mode' needs a mode: one of {', '.join(DEVICE_MODES)}")
+    if mode is not None:
+        if action not in ("connect", "mode"):
+            raise ParamError("mode", f"only 'connect' and 'mode' take a mode, not {action!r}")
+        if not isinstance(mode, str) or mode not in DEVICE_MODES:
+            raise ParamError("mode", f"{mode!r}: one of {', '.join(DEVICE_MODES)}")
+    return DeviceCommand(action, url, mode)
+
+
 def parse_command(kind: str, payload: Mapping[str, Any] | None = None) -> Command:
     """The command ``kind`` (a wire name, :data:`COMMAND_KINDS`) with ``payload``, validated.
 
     Payload keys: ``set_params`` live parameter names; ``set_hand_target`` ``target`` (x, y, z)
     [m] or None and ``stiffness`` [N/m]; ``step`` ``n``; ``run_for`` ``duration`` [s];
-    ``set_options`` the fields of :class:`SetOptions`; the others none. JSON forms are
+    ``set_options`` the fields of :class:`SetOptions`; ``device`` ``action``, ``url``,
+    ``mode`` (:class:`DeviceCommand`); the others none. JSON forms are
     accepted ("inf" for gamma, lists for vectors).
 
     Raises:
@@ -243,6 +295,8 @@ def parse_command(kind: str, payload: Mapping[str, Any] | None = None) -> Comman
         return RunFor(float(validate_param("duration", p["duration"])))
     if cls is SetOptions:
         return _options(p)
+    if cls is DeviceCommand:
+        return _device(p)
     return cls()  # type: ignore[no-any-return]
 
 
@@ -259,6 +313,8 @@ def command_payload(cmd: Command) -> dict[str, Any]:
         raw = {f.name: getattr(cmd, f.name) for f in dataclasses.fields(cmd)}
         kept = {k: dict(v) if k == "plant_set" else v for k, v in raw.items() if v is not None}
         return to_json(kept)  # type: ignore[no-any-return]
+    if isinstance(cmd, DeviceCommand):
+        return {k: v for k, v in dataclasses.asdict(cmd).items() if v is not None}
     if isinstance(cmd, SetHandTarget):
         return {
             "target": None if cmd.target is None else list(cmd.target),

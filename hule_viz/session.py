@@ -32,6 +32,7 @@ import numpy as np
 
 from hule_viz.commands import (
     Command,
+    DeviceCommand,
     Pause,
     Play,
     Reset,
@@ -437,6 +438,8 @@ class Session:
             return {"paused": isinstance(cmd, Pause), "headless": True}
         if isinstance(cmd, SetOptions):
             return self._set_options(cmd)
+        if isinstance(cmd, DeviceCommand):  # the device port is the live runtime's
+            raise ParamError("device", "live runtime only (hule-viz serve --device URL)")
         raise ParamError("kind", f"not a command: {cmd!r}")
 
     def _set_options(self, cmd: SetOptions) -> dict[str, Any]:

@@ -39,6 +39,7 @@ EXAMPLES: list[tuple[str, dict[str, Any]]] = [
     ("play", {}),
     ("pause", {}),
     ("set_options", {"plant": "able", "plant_set": {"delay": 2}, "loop_scenario": True}),
+    ("device", {"action": "connect", "url": "udp://127.0.0.1:9000", "mode": "hand"}),
 ]
 
 

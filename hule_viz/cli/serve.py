@@ -8,7 +8,7 @@ import signal
 from typing import Any
 
 from hule_viz.cli.common import add_plant_args, plant_config
-from hule_viz.commands import check_time_scale
+from hule_viz.commands import DEVICE_MODES, DeviceCommand, check_time_scale
 from hule_viz.config import SessionConfig
 from hule_viz.errors import ParamError
 
@@ -61,6 +61,20 @@ def register(sub: Any) -> None:
         default=[],
         help="another name the servers answer to (a reverse proxy's); repeatable",
     )
+    p.add_argument(
+        "--device",
+        default=None,
+        metavar="URL",
+        help="a haptic device as the hand (docs/device_port.md): serial:///dev/ttyACM0, "
+        "udp://HOST:PORT or haply://HOST:PORT; hule-viz device simulate prints one",
+    )
+    p.add_argument(
+        "--device-mode",
+        choices=DEVICE_MODES,
+        default="hand",
+        help="hand: the device moves the hand and feels the coupling (default); local: its "
+        "firmware renders the wall itself (slow links)",
+    )
     add_plant_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cli_serve)
@@ -95,6 +109,12 @@ def cli_serve(args: argparse.Namespace) -> int:
         raise ParamError("max_clients", f"{args.max_clients} out of range [1, 64]")
     time_scale = check_time_scale(getattr(args, "time_scale", 1.0))  # ParamError: exit 2
     room = _classroom(args) if getattr(args, "classroom", False) else None
+    device = getattr(args, "device", None)
+    if device is not None:
+        device = device_url(device)  # ParamError "--device": exit 2, before any server starts
+        if args.per_client or room is not None:
+            raise ParamError("--device", "one device drives one session: not with --per-client "
+                             "or --classroom")  # fmt: skip
     app = ServeApp(
         args.host,
         args.port,
@@ -108,12 +128,15 @@ def cli_serve(args: argparse.Namespace) -> int:
     )
     app.check_bind()  # ParamError "host": exit 2, saying how to bind safely
     app.start()
+    if device is not None:
+        _connect_device(app, device, getattr(args, "device_mode", "hand"))
     info = {
         "url": app.url,
         "api_url": app.api_url,
         "controller": cfg.controller,
         "plant": cfg.plant.profile,
         "per_client": app.per_client,
+        **({"device": device} if device is not None else {}),
     }
     if room is not None:
         print_classroom(room, getattr(args, "json", False))
@@ -141,6 +164,46 @@ def cli_serve(args: argparse.Namespace) -> int:
             signal.signal(signal.SIGTERM, old_term)
             signal.signal(signal.SIGINT, old_int)
     return 0
+
+
+DEVICE_URLS = (
+    "serial:///dev/ttyACM0[?baud=N] (a Hapkit on USB), udp://HOST:PORT (the port's frames "
+    "over UDP) or haply://HOST:PORT[?axis=y] (a Haply Inverse3's service)"
+)
+"""The forms of a device URL, as ``--device``'s errors state them."""
+
+
+def device_url(url: str) -> str:
+    """``url`` when it is a device URL of one of :data:`DEVICE_URLS`' forms (raises
+    :class:`ParamError` naming ``--device`` otherwise)."""
+    from hule_viz.device.transport import parse_url
+
+    url = url.strip()
+    if url.startswith("haply://"):
+        rest = url[len("haply://") :].split("?", 1)[0]
+        host, _, port = rest.rpartition(":")
+        if host and port.isdigit() and 1 <= int(port) <= 65535:
+            return url
+        raise ParamError("--device", f"{url!r} is not a device URL: {DEVICE_URLS}")
+    try:
+        parse_url(url)
+    except ParamError as exc:
+        raise ParamError(
+            "--device", f"{url!r} is not a device URL ({exc.message}); {DEVICE_URLS}"
+        ) from None
+    return url
+
+
+def _connect_device(app: Any, url: str, mode: str) -> None:
+    """Attach the device at ``url`` to the live session; a failure stops the app and raises
+    :class:`ParamError` naming ``--device``."""
+    from hule_viz.errors import HuleVizError
+
+    try:
+        app.runtime.apply(DeviceCommand("connect", url, mode), timeout=15.0)
+    except (HuleVizError, TimeoutError, RuntimeError) as exc:
+        app.stop()
+        raise ParamError("--device", f"{url}: could not connect: {exc}") from None
 
 
 def _classroom(args: argparse.Namespace) -> Any:

@@ -428,6 +428,9 @@ class LiveRuntime:
         """Control ticks stepped by the loop so far (each has a lateness sample)."""
         return self._late.n
 
+    device_ring = property(lambda self: self._loop.device_rows, doc="A row per step with a "
+                           "device attached (:mod:`hule_viz.recording.devicestream`).")
+
     @property
     def rows_ring(self) -> Ring:
         """The shared ring of trace rows (``buf`` (cap, width), ``n`` rows written, ``start``

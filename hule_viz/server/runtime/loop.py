@@ -29,10 +29,20 @@ columns and visual model, so a reader knows what the rows of an episode are.
 Commands (:mod:`hule_viz.commands`) arrive on :attr:`RuntimeLoop.queue` as ``(cid, command)``
 (validated by the caller; in a process runtime as their wire form) and are applied between
 control steps: the clock's own (``Play``, ``Pause``, ``SetOptions.loop_scenario`` and
-``SetOptions.time_scale``) here, every
+``SetOptions.time_scale``) here, ``DeviceCommand`` by the loop's
+:class:`~hule_viz.device.port.DevicePort`, every
 other with :meth:`Session.apply`. The trace rows reach the shared ring through the trace's
 subscription, whoever steps the session. Results and published state leave through a
 :class:`Sink`: directly in a thread runtime, through a pipe in a process runtime.
+
+Device port
+-----------
+The loop owns one :class:`~hule_viz.device.port.DevicePort` (docs/device_port.md): the
+device's step runs right before each control step of the clock, in the tick (its time counts
+in the tick's compute time) and leaves a row in :attr:`RuntimeLoop.device_rows` for
+recordings; the device is coupled again to the hand after a reset or a rebuild, and
+disconnected (force zero, link closed) when the loop ends. Steps a command asks for
+(``Step``, ``RunFor``) run without the device.
 """
 
 from __future__ import annotations
@@ -50,6 +60,7 @@ import numpy as np
 
 from hule_viz.commands import (
     Command,
+    DeviceCommand,
     Pause,
     Play,
     SetOptions,
@@ -58,7 +69,9 @@ from hule_viz.commands import (
     command_kind,
     command_payload,
 )
+from hule_viz.device.port import TRACE_COLUMNS, DevicePort
 from hule_viz.errors import ParamError
+from hule_viz.jsonable import to_json
 from hule_viz.server.runtime.ring import Ring
 from hule_viz.server.runtime.sched import raise_priority
 from hule_viz.server.runtime.state import base_status, make_state, scene_info
@@ -67,6 +80,9 @@ from hule_viz.session import Session, Snapshot
 __all__ = ["HandIntent", "QueuedCommand", "RuntimeLoop", "Sink"]
 
 log = logging.getLogger(__name__)
+
+DEVICE_ROWS = 1 << 14
+"""Rows kept in the device ring (about 16 s at 1 kHz; a recording reads it every 0.5 s)."""
 
 QueuedCommand = tuple[int, Command | Mapping[str, Any]]
 """``(cid, command)`` on its way to the loop; the command, or its wire form
@@ -133,6 +149,13 @@ class RuntimeLoop:
         time_scale: float = 1.0,
     ) -> None:
         self.session = session
+        self.device_port = DevicePort()
+        """The device attached to the session's hand, if any (``device`` commands)."""
+        self._reattach = False  # a reset or rebuild since the device was coupled
+        self.device_rows = Ring(DEVICE_ROWS, 1 + len(TRACE_COLUMNS))
+        """A row per control step of the clock with a device attached: the trace ring's row
+        of that step, then :meth:`DevicePort.row` (:mod:`hule_viz.recording.devicestream`)."""
+        self._device_row = np.zeros(1 + len(TRACE_COLUMNS))
         self.rows = rows
         self.poses = poses
         self.late = late
@@ -194,6 +217,7 @@ class RuntimeLoop:
         self.steps = 0
         self._dirty = True
         self._new_episode = True
+        self._reattach = True
 
     # ------------------------------------------------------------------ running
     def run(self) -> None:
@@ -212,9 +236,14 @@ class RuntimeLoop:
         finally:
             self._unsubscribe()
             self._unsubscribe = lambda: None
+            try:
+                self.device_port.disconnect(self.session)
+            except Exception:  # the device's close must not hide the loop's end
+                log.exception("device disconnect at the loop's end failed")
 
     def _loop(self) -> None:
         session = self.session
+        device = self.device_port
         T = self.T / self.time_scale  # wall-clock time per control tick [s]
         perf = time.perf_counter
         publish_dt = self.publish_dt
@@ -270,6 +299,8 @@ class RuntimeLoop:
                 n_due = 10
             for _ in range(n_due):
                 t0 = perf()
+                if device.link is not None:
+                    self._device_step()
                 ok = session.step()
                 t1 = perf()
                 if not ok:
@@ -288,6 +319,15 @@ class RuntimeLoop:
             if now >= next_pub:
                 self.publish()
                 next_pub = max(next_pub + publish_dt, now)
+
+    def _device_step(self) -> None:
+        """The device's period before a control step, and its row in :attr:`device_rows`."""
+        port = self.device_port
+        port.step(self.session)
+        row = self._device_row
+        row[0] = self.rows.n  # the row this step's trace row will be
+        row[1:] = port.row()
+        self.device_rows.push(row)
 
     def _drain(self) -> bool:
         applied = False
@@ -332,6 +372,10 @@ class RuntimeLoop:
             return {"paused": True}
         if isinstance(cmd, SetOptions):
             return self._set_options(cmd)
+        if isinstance(cmd, DeviceCommand):
+            payload = {"action": cmd.action, "url": cmd.url, "mode": cmd.mode}
+            payload = {k: v for k, v in payload.items() if v is not None}
+            return to_json(self.device_port.apply(payload, self.session))  # type: ignore[no-any-return]
         result = self.session.apply(cmd)  # rows reach the ring through the trace observer
         self._refresh()
         return result
@@ -383,6 +427,9 @@ class RuntimeLoop:
     def _refresh(self) -> None:
         """After a change: the status's static part, the scene, the real-time factor's origin."""
         s = self.session
+        if self._reattach:  # a reset or rebuild: couple the device to the new hand pose
+            self._reattach = False
+            self.device_port.reattach(s)
         self.base_status = base_status(s)
         self._dirty = False
         self.scene = scene_info(s, self.scene["version"] + 1, self.layout)

@@ -60,6 +60,7 @@ def make_state(loop: RuntimeLoop, rtf: float) -> dict[str, Any]:
         "time_scale": loop.time_scale,
         "hand_target": intent.target,
         "hand_stiffness": intent.stiffness,
+        "device": loop.device_port.state(),  # the device port's block (docs/device_port.md)
     }
 
 

@@ -45,6 +45,7 @@ from hule_viz.server.jobs import JobManager
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer.actions import Actions
 from hule_viz.server.viewer.controls import RunControls, SessionControls
+from hule_viz.server.viewer.device_panel import DevicePanel
 from hule_viz.server.viewer.hand import HandPanel
 from hule_viz.server.viewer.lesson_panel import LessonPanel
 from hule_viz.server.viewer.overlays import SceneOverlays
@@ -227,6 +228,7 @@ class LiveViewer:
         self.plant = PlantPanel(srv, act, st)
         self.hand = HandPanel(self.rt, srv, act, self.overlays.hand_ctl)
         self.preset_panel.hand = self.hand
+        self.device = DevicePanel(srv, act, st)
         self.panel = gui.add_panel()
         """The left panel; a new panel adds its own tab with ``panel.add_tab``."""
         with self.panel.add_tab("Traces", viser.Icon.CHART_LINE):
@@ -244,7 +246,9 @@ class LiveViewer:
             self.recordings = RecordingsPanel(srv, self.recordings_dir)
         self.panel.dock_left()
         self.panel.set_width(440)
-        self.panels: list[Panel] = [self.run_controls, self.replay, self.controls, self.plant]
+        self.panels: list[Panel] = [
+            self.run_controls, self.replay, self.controls, self.plant, self.device,
+        ]  # fmt: skip
         """Panels synced from the state at ``trace_hz`` (the Z-width panel and the traces are
         updated beside them)."""
 
