@@ -15,8 +15,10 @@ Prints:
 - the stable wall stiffness against the link's delay (lock-step, exact) and the closed form
   K < (b + B) / (T (1/2 + d)), hand mode at 0, 1, 2, 4 ms and local mode;
 - the live loop's tick lateness [ms] (median, p99, max) with the simulated device attached in
-  hand mode over a pty, and without a device, the same session and seconds. The device's step
-  runs inside the loop's thread before each control step: the call the runtime makes.
+  hand mode over a pty, and without a device, the same session and seconds: the runtime of
+  ``hule-viz serve`` (its loop in a child process where ``fork`` exists, ``--thread``: in a
+  thread), the device connected with the ``device`` command, as ``serve --device URL`` does,
+  so the loop's own device port steps it before each control step.
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hule_viz.device.linktest import link_test  # noqa: E402
-from hule_viz.device.live import DeviceLink  # noqa: E402
 from hule_viz.device.remote import connect  # noqa: E402
 from hule_viz.device.simulate import SimulatedDevice  # noqa: E402
 from hule_viz.device.stability import delay_table  # noqa: E402
@@ -87,46 +88,41 @@ def watchdog_cuts(trials: int) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def live_lateness(seconds: float, with_device: bool) -> dict[str, Any]:
+def live_lateness(seconds: float, with_device: bool, process: bool | None) -> dict[str, Any]:
     from hule_viz.config import SessionConfig
     from hule_viz.server.runtime.live import LiveRuntime
     from hule_viz.session import Session
 
-    session = Session(SessionConfig())
-    sim = link = None
-    if with_device:
-        sim = SimulatedDevice(transport="pty", hand_k=100.0, hand_b=1.0, hand_amp=0.01,
-                              hand_freq=0.5).start()  # fmt: skip
-        link = DeviceLink(connect(sim.url))
-        link.attach(session)
-        step = session.step
-
-        def stepped() -> bool:
-            link.step(session)
-            return step()
-
-        session.step = stepped  # type: ignore[method-assign]
-    rt = LiveRuntime(session, realtime=True, process=False, loop_scenario=True)
+    session = Session(SessionConfig(), live=True)
+    sim = None
+    rt = LiveRuntime(session, realtime=True, process=process, loop_scenario=True)
     try:
+        if with_device:
+            sim = SimulatedDevice(transport="pty", hand_k=100.0, hand_b=1.0, hand_amp=0.01,
+                                  hand_freq=0.5).start()  # fmt: skip
         rt.start()
+        if sim is not None:
+            rt.submit("device", action="connect", url=sim.url, mode="hand").result(15.0)
         time.sleep(1.0)  # warm-up (compiled kernels, first publish)
         t0 = rt.ticks
         time.sleep(seconds)
         late = rt.lateness(rt.ticks - t0) * 1e3
-        state = link.state() if link is not None else None
+        state = rt.state()
     finally:
         rt.stop()
-        if link is not None:
-            link.detach(session)
         if sim is not None:
             sim.stop()
     out: dict[str, Any] = {
         "ticks": int(late.size), "lateness_ms_p50": float(np.median(late)),
         "lateness_ms_p99": float(np.percentile(late, 99)), "lateness_ms_max": float(late.max()),
+        "process": bool(state["process"]),
     }  # fmt: skip
-    if state is not None:
-        out["device"] = {k: state[k] for k in ("rtt_ms_p50", "rtt_ms_p99", "lost", "late_ticks",
-                                               "cuts", "fault", "phase")}  # fmt: skip
+    dev = state.get("device") or {}
+    if dev.get("connected"):
+        out["device"] = {k: dev[k] for k in ("rtt_ms_p50", "rtt_ms_p99", "received", "lost",
+                                             "late_ticks", "cuts", "fault", "phase")}  # fmt: skip
+    elif with_device:
+        raise SystemExit(f"the device did not stay connected: {dev}")
     return out
 
 
@@ -135,17 +131,22 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="each live-loop run [s]")
     ap.add_argument("--probe", type=float, default=2.0, help="each round-trip probe [s]")
     ap.add_argument("--trials", type=int, default=20, help="watchdog trials")
+    ap.add_argument("--thread", action="store_true", help="the live loop in a thread")
+    ap.add_argument("--live-only", action="store_true", help="only the live-loop figures")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    res: dict[str, Any] = {"round_trip": round_trips(args.probe)}
-    res["watchdog"] = watchdog_cuts(args.trials)
-    rows = delay_table((0, 1, 2, 4))
-    res["stable_k"] = [
-        {"mode": r.mode, "delay_ms": r.delay_ms, "d": r.d, "k_measured": r.k_measured,
-         "k_closed_form": r.k_closed_form, "ratio": r.ratio} for r in rows
-    ]  # fmt: skip
-    res["live_without_device"] = live_lateness(args.seconds, False)
-    res["live_with_device"] = live_lateness(args.seconds, True)
+    process = False if args.thread else None
+    res: dict[str, Any] = {"round_trip": {}, "stable_k": []}
+    if not args.live_only:
+        res["round_trip"] = round_trips(args.probe)
+        res["watchdog"] = watchdog_cuts(args.trials)
+        rows = delay_table((0, 1, 2, 4))
+        res["stable_k"] = [
+            {"mode": r.mode, "delay_ms": r.delay_ms, "d": r.d, "k_measured": r.k_measured,
+             "k_closed_form": r.k_closed_form, "ratio": r.ratio} for r in rows
+        ]  # fmt: skip
+    res["live_without_device"] = live_lateness(args.seconds, False, process)
+    res["live_with_device"] = live_lateness(args.seconds, True, process)
     if args.json:
         print(json.dumps(res))
         return
@@ -154,12 +155,13 @@ def main() -> None:
             f"round trip {name:<13} p50 {r['rtt_ms_p50']:.3f} ms  p99 {r['rtt_ms_p99']:.3f} ms "
             f"({r['rtt_samples']} echoes, {r['rate_hz']:.0f} reports/s, {r['lost']} lost)"
         )
-    w = res["watchdog"]
-    print(
-        f"watchdog cut ({w['trials']} trials): device time max {w['device_ms_max']:.3f} ms "
-        f"(mean {w['device_ms_mean']:.3f}); host clock p50 {w['host_ms_p50']:.3f} ms, "
-        f"max {w['host_ms_max']:.3f} ms"
-    )
+    w = res.get("watchdog")
+    if w is not None:
+        print(
+            f"watchdog cut ({w['trials']} trials): device time max {w['device_ms_max']:.3f} ms "
+            f"(mean {w['device_ms_mean']:.3f}); host clock p50 {w['host_ms_p50']:.3f} ms, "
+            f"max {w['host_ms_max']:.3f} ms"
+        )
     for r in res["stable_k"]:
         print(
             f"stable k_e {r['mode']:<5} link delay {r['delay_ms']:.0f} ms (d = {r['d']}): "
@@ -171,7 +173,8 @@ def main() -> None:
         print(
             f"{name:<20} lateness p50 {r['lateness_ms_p50']:.3f} ms  p99 "
             f"{r['lateness_ms_p99']:.3f} ms  max {r['lateness_ms_max']:.3f} ms "
-            f"({r['ticks']} ticks)" + (f"  device {r['device']}" if "device" in r else "")
+            f"({r['ticks']} ticks, loop in a {'process' if r['process'] else 'thread'})"
+            + (f"  device {r['device']}" if "device" in r else "")
         )
 
 
