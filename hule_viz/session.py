@@ -14,9 +14,8 @@ headless caller). Each :meth:`step` is one control period T:
    latches a cut (drives off and braked, the wall silent, ``safety_cut`` says when and why) and
    the session runs on; :meth:`reset` re-arms it (a Z-width trial: :attr:`stop_on_cut`).
 
-A genuine numerical failure (a non-finite state, torque or energy) is caught within the step
-that diverged: the session stops, reports ``diverged`` with the reason, and :meth:`reset`
-recovers it.
+A numerical failure (a non-finite state, torque or energy) is caught within its step: the
+session stops, reports ``diverged`` with the reason, and :meth:`reset` recovers it.
 """
 
 from __future__ import annotations
