@@ -304,8 +304,7 @@ class Session:
 
     def diverge(self, reason: str) -> None:
         """Stop the session as diverged with ``reason`` (:meth:`reset` recovers it)."""
-        self.diverged = True
-        self.reason = reason
+        self.diverged, self.reason = True, reason
         log.warning("session diverged: %s", reason)
 
     def run(self, duration: float | None = None) -> dict[str, Any]:
@@ -437,7 +436,7 @@ class Session:
             return {"paused": isinstance(cmd, Pause), "headless": True}
         if isinstance(cmd, SetOptions):
             return self._set_options(cmd)
-        if isinstance(cmd, DeviceCommand):  # the device port is the live runtime's
+        if isinstance(cmd, DeviceCommand):  # the device port: hule-viz serve --device URL
             raise ParamError("device", "live runtime only (hule-viz serve --device URL)")
         raise ParamError("kind", f"not a command: {cmd!r}")
 

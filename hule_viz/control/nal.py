@@ -25,8 +25,8 @@ Discrete step (first-order accurate in ``dt``, positive definite for any ``dt`` 
     L+ = L^(1/2) expm((dt/gamma) L^(1/2) S L^(1/2)) L^(1/2)
        = L + (dt/gamma) L S L + O(dt^2)
 
-(The exact solution of the Riccati-type law for constant ``S``, ``(L^-1 - (dt/gamma) S)^-1``,
-agrees to first order but can leave the positive-definite cone; an explicit Euler step can too.)
+(The exact solution for constant ``S``, ``(L^-1 - (dt/gamma) S)^-1``, and an explicit Euler
+step agree to first order but can leave the positive-definite cone.)
 
 Implementation note: for ANY factor ``L = C C^T`` (``C = L^(1/2) Q`` with ``Q`` orthogonal),
 ``C expm(k C^T S C) C^T = L^(1/2) expm(k L^(1/2) S L^(1/2)) L^(1/2)`` because
@@ -39,8 +39,8 @@ Implementation note: for ANY factor ``L = C C^T`` (``C = L^(1/2) Q`` with ``Q`` 
 * larger steps: exact batched eigendecomposition ``B = P diag(mu) P^T``,
   ``C+ = C P diag(exp(mu))``.
 
-Either way ``L+ = (C+)(C+)^T`` is symmetric positive definite by construction: no matrix square
-root and no re-symmetrization are needed, and the gauge of ``C`` is irrelevant.
+Either way ``L+ = (C+)(C+)^T`` is symmetric positive definite by construction, whatever the
+gauge of ``C``.
 """
 
 from __future__ import annotations
@@ -54,10 +54,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from hule_viz.control import _kernels
 from hule_viz.control.regressor import actuator_phi
-from hule_viz.errors import HuleVizError
 
 __all__ = [
-    "AdaptationDiverged",
     "L_to_phi",
     "L_to_phi_batch",
     "NaturalAdaptation",
@@ -280,11 +278,6 @@ def nal_step(L_hat: ArrayLike, S: ArrayLike, dt: float, gamma: float) -> FloatAr
     return 0.5 * (out + out.T)
 
 
-class AdaptationDiverged(HuleVizError, ValueError, FloatingPointError):
-    """A NAL step that cannot be taken. :meth:`NaturalAdaptation.step` does not raise it: an
-    over/underflowing step is skipped and counted in ``clipped``."""
-
-
 # ---------------------------------------------------------------------------------------------
 # Batched estimator
 # ---------------------------------------------------------------------------------------------
@@ -460,17 +453,10 @@ class NaturalAdaptation:
         if theta <= TAYLOR_THETA:
             # M = expm(B) by degree-4 Taylor (Horner); remainder <= theta^5/5! e^theta < 1e-17.
             # L+ = (C M)(C M)^T is positive definite for any nonsingular M.
-            M = B * 0.25
-            M += _E4
-            M = B @ M
-            M *= 1.0 / 3.0
-            M += _E4
-            M = B @ M
-            M *= 0.5
-            M += _E4
-            M = B @ M
-            M += _E4
-            C_new = C @ M
+            M = B @ (B * 0.25 + _E4)
+            M = B @ (M * (1.0 / 3.0) + _E4)
+            M = B @ (M * 0.5 + _E4)
+            C_new = C @ (M + _E4)
             finite = math.isfinite(float(C_new.sum()))
         else:
             # exact: B = P diag(mu) P^T (B symmetric up to rounding; eigh reads one triangle)
