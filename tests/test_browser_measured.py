@@ -107,7 +107,8 @@ def test_k_e_minus_5_goes_back_to_the_sessions_value(app: Any, page: Any) -> Non
     rt = app.runtime
     k_e = rt.state()["params"]["k_e"]
     lab = page.locator("label", has_text="k_e [N/m]").first
-    box = page.locator(f'[id="{lab.get_attribute("for")}"] input').first
+    slider = page.locator(f'[id="{lab.get_attribute("for")}"]')
+    box = slider.locator("xpath=..").locator('input[inputmode="decimal"]').first  # its number box
     box.click()
     box.fill("-5")
     box.press("Enter")
