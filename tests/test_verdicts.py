@@ -10,7 +10,12 @@ from hule_viz.verdicts import judge, summarize
 def _same(session: Session) -> dict:
     v = judge(session)
     full = summarize(session)
-    assert v == {k: full[k] for k in v}
+    # the summary has every verdict but the spring peak, which only a Z-width trial keeps
+    assert {k: x for k, x in v.items() if k != "E_spring_peak"} == {
+        k: full[k] for k in v if k != "E_spring_peak"
+    }
+    if session.safety_cut is None:  # with a cut: the rows up to it (tests/test_batch.py)
+        assert v["E_spring_peak"] == session.wall.E_spring_peak
     return v
 
 
