@@ -17,7 +17,7 @@ README = ROOT / "README.md"
 BANNED = ("this stop", "previous stop", "first wave", "this wave")
 """Phrases of a measurement log that belong to git history, not to a reader."""
 
-PENDING: frozenset[str] = frozenset({"docs/zwidth.md"})
+PENDING: frozenset[str] = frozenset()
 """Files that still carry a banned phrase, to be rewritten by their owner: the test fails when
 one of them is clean (remove it here) or when another file gains a phrase."""
 
