@@ -5,8 +5,6 @@ back to the session's value in every numeric control."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import time
 from collections.abc import Iterator
@@ -15,14 +13,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-import viser
-from _net import free_port, wait_until
+from _net import wait_until
+from _viewer import Event, live_viewer
 
-from hule_viz.config import SessionConfig
 from hule_viz.errors import ParamError
 from hule_viz.params import TABLE
 from hule_viz.plant_config import plant_fields
-from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer import LiveViewer
 from hule_viz.server.viewer import actions as actions_module
 from hule_viz.server.viewer.actions import Actions
@@ -35,40 +31,12 @@ from hule_viz.server.viewer.overlays import (
 )
 from hule_viz.server.viewer.plots import ENERGY_LABELS, energy_title, trace_png
 from hule_viz.server.viewer.status import light_of, status_html
-from hule_viz.session import Session
-
-
-class _Client:
-    def __init__(self) -> None:
-        self.notes: list[tuple[str, str]] = []
-
-    def add_notification(self, title: str, body: str, **kw: Any) -> None:
-        self.notes.append((title, body))
-
-
-class _Event:
-    """A GUI event as a browser's would be, whose notifications are kept."""
-
-    client_id = 1
-
-    def __init__(self) -> None:
-        self.client = _Client()
 
 
 @pytest.fixture(scope="module")
 def viewer() -> Iterator[LiveViewer]:
-    session = Session(SessionConfig().validate(), live=True)  # VDC, the wall in front
-    rt = LiveRuntime(session, realtime=False, start_paused=True)
-    rt.start()
-    with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    v = LiveViewer(rt, server)
-    v.start()  # the viewer thread: its sync puts refused values back
-    yield v
-    v.stop()
-    with contextlib.redirect_stdout(io.StringIO()):
-        server.stop()
-    rt.stop()
+    with live_viewer(start=True) as v:
+        yield v
 
 
 def _status(**kw: Any) -> dict[str, Any]:
@@ -200,7 +168,7 @@ def test_every_slider_puts_a_refused_value_back(viewer: LiveViewer) -> None:
         handle = c.sliders[key]
         want = spec.value(params)
         handle.value = bad  # as the browser's number box sends it
-        event = _Event()
+        event = Event()
         c._slider_cb(key)(event)
         assert event.client.notes, key
         title, body = event.client.notes[0]
@@ -224,20 +192,20 @@ def test_k_e_minus_5_reverts_and_its_clamp_is_not_applied(
     k_e = rt.published["params"]["k_e"]
     assert k_e > 0.0
     c.sliders["k_e"].value = -5.0
-    event = _Event()
+    event = Event()
     c._slider_cb("k_e")(event)
     assert event.client.notes[0][0] == "Not applied" and "k_e" in event.client.notes[0][1]
     assert c.sliders["k_e"].value == k_e  # put back in the callback
     c.sliders["k_e"].value = 0.0  # the box's clamp on blur
-    c._slider_cb("k_e")(_Event())
+    c._slider_cb("k_e")(Event())
     assert c.sliders["k_e"].value == k_e
-    c._slider_cb("k_e")(_Event())  # the browser may send its clamp twice
+    c._slider_cb("k_e")(Event())  # the browser may send its clamp twice
     assert c.sliders["k_e"].value == k_e
     rt.submit("step", n=1).result(10)  # a command after: the echo was not queued before it
     assert rt.published["params"]["k_e"] == k_e
     time.sleep(ECHO_S)
     c.sliders["k_e"].value = 0.0  # a person's 0, later
-    c._slider_cb("k_e")(_Event())
+    c._slider_cb("k_e")(Event())
     assert wait_until(lambda: rt.published["params"]["k_e"] == 0.0, 5.0)
     rt.submit("set_params", k_e=k_e).result(10)
     assert wait_until(lambda: c.sliders["k_e"].value == k_e, 5.0)
@@ -252,7 +220,7 @@ def test_every_plant_field_puts_a_refused_value_back(viewer: LiveViewer) -> None
         want = handle.value
         lo, hi = meta[name]["range"]
         handle.value = _bad(float(lo), float(hi))
-        event = _Event()
+        event = Event()
         plant._field_cb(name)(event)
         assert event.client.notes and name in event.client.notes[0][1], name
         assert wait_until(lambda h=handle, w=want: h.value == w, 5.0), (name, handle.value)
@@ -272,12 +240,12 @@ def test_a_refusal_after_the_command_left_marks_its_controls() -> None:
             return fut
 
     act = Actions(_Runtime(ParamError("controller", "not available here")))  # type: ignore[arg-type]
-    event = _Event()
+    event = Event()
     act.submit(event, "set_params", controls=("controller",), controller="impedance")
     assert event.client.notes == [("Not applied", "controller: not available here")]
     assert act.take_refused("controller") and not act.take_refused("controller")
     act = Actions(_Runtime(RuntimeError("boom")))  # type: ignore[arg-type]
-    event = _Event()
+    event = Event()
     act.touch("k_e")
     act.submit(event, "set_params", controls=("k_e",), k_e=100.0)
     assert event.client.notes == [("Failed", "boom")]
@@ -291,13 +259,13 @@ def test_a_plant_field_set_back_to_the_profile_drops_its_override(viewer: LiveVi
     rt, plant = viewer.rt, viewer.plant
     base = plant._values("able", {})
     plant.dd_profile.value = "able"
-    plant._on_profile(_Event())
+    plant._on_profile(Event())
     plant.handles["delay"].value = base["delay"] + 1
-    plant.apply(_Event())
+    plant.apply(Event())
     assert wait_until(lambda: rt.published["plant_set"] == {"delay": base["delay"] + 1}, 20.0)
     assert wait_until(lambda: plant._shown[1] == {"delay": base["delay"] + 1}, 5.0)
     plant.handles["delay"].value = base["delay"]
-    plant.apply(_Event())
+    plant.apply(Event())
     assert wait_until(lambda: rt.published["plant"] == "able" and not rt.published["plant_set"])
     assert wait_until(lambda: "**able** plant." in plant.md.content, 5.0)
     rt.submit("set_options", plant="ideal").result(20)
@@ -323,11 +291,11 @@ def test_a_value_beyond_the_sliders_range_is_shown_not_clamped(
     time.sleep(ECHO_S)
     c.sliders["k_e"].max = hi
     c.sliders["k_e"].value = 30000.0
-    c._slider_cb("k_e")(_Event())
+    c._slider_cb("k_e")(Event())
     assert c.sliders["k_e"].max >= 30000.0
     assert wait_until(lambda: rt.published["params"]["k_e"] == 30000.0, 5.0)
     c.sliders["k_e"].value = hi  # the box's clamp to the old end, sent before the widening
-    c._slider_cb("k_e")(_Event())
+    c._slider_cb("k_e")(Event())
     assert c.sliders["k_e"].value == 30000.0
     rt.submit("step", n=1).result(10)
     assert rt.published["params"]["k_e"] == 30000.0

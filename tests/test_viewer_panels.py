@@ -3,15 +3,13 @@ browser: a VDC session stepped by a thread runtime, the page built on a Viser se
 
 from __future__ import annotations
 
-import contextlib
 import io
 from collections.abc import Iterator
-from typing import Any
 
 import numpy as np
 import pytest
-import viser
-from _net import free_port, wait_until
+from _net import wait_until
+from _viewer import Event, live_viewer
 
 from hule_viz.config import SessionConfig
 from hule_viz.lessons import lesson_setup, load_lessons
@@ -23,38 +21,10 @@ from hule_viz.server.viewer.subsystems import diverging, flow_sentence, nice_sca
 from hule_viz.session import Session
 
 
-class _Client:
-    def __init__(self) -> None:
-        self.files: list[tuple[str, bytes]] = []
-        self.notes: list[tuple[str, str]] = []
-
-    def send_file_download(self, name: str, content: bytes, **kw: Any) -> None:
-        self.files.append((name, content))
-
-    def add_notification(self, title: str, body: str, **kw: Any) -> None:
-        self.notes.append((title, body))
-
-
-class _Event:
-    client_id = 1
-
-    def __init__(self) -> None:
-        self.client = _Client()
-
-
 @pytest.fixture(scope="module")
 def viewer() -> Iterator[LiveViewer]:
-    session = Session(SessionConfig().validate(), live=True)  # VDC, the wall in front
-    rt = LiveRuntime(session, realtime=False, start_paused=True)
-    rt.start()
-    with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    v = LiveViewer(rt, server)
-    yield v
-    v.stop()
-    with contextlib.redirect_stdout(io.StringIO()):
-        server.stop()
-    rt.stop()
+    with live_viewer(start=False) as v:
+        yield v
 
 
 def _run(rt: LiveRuntime, seconds: float) -> None:
@@ -149,7 +119,7 @@ def test_trace_window_freeze_and_export(viewer: LiveViewer) -> None:
     cols, rows = plots.visible_window()
     assert rows[-1, 0] == pytest.approx(t_last, abs=rt.T)  # the window on screen, every step
     assert len(rows) == pytest.approx(2.0 / rt.T, abs=2)
-    event = _Event()
+    event = Event()
     plots.bg.value = "CSV"
     plots._on_click(event)
     plots.bg.value = "PNG"
@@ -189,7 +159,7 @@ def test_lessons_tab_walks_the_course_and_applies_a_lesson(viewer: LiveViewer) -
     assert paddle["model"] == "paddle"
     assert not lp.b_apply.disabled
     assert "switches the live session to the paddle model" in lp.md_note.content
-    lp.apply(_Event(), then=False)
+    lp.apply(Event(), then=False)
     assert wait_until(lambda: rt.published["model"] == "paddle", timeout=20)
     want = {k: v for k, v in paddle.items() if k in live_params() and v is not None}
     assert wait_until(lambda: all(rt.published["params"][k] == v for k, v in want.items()))
@@ -204,17 +174,17 @@ def test_lessons_tab_walks_the_course_and_applies_a_lesson(viewer: LiveViewer) -
     lp.go(idx)
     assert not lp.b_apply.disabled
     setup = lesson_setup(course[idx])
-    lp.apply(_Event(), then=False)
+    lp.apply(Event(), then=False)
     assert wait_until(lambda: rt.published["params"]["scenario"] == setup["params"]["scenario"])
     assert wait_until(lambda: rt.published["hand_target"] is not None)
     assert rt.published["hand_stiffness"] == setup["hand"]["stiffness"]
     assert rt.published["params"]["K_d"] == setup["params"]["K_d"]
-    lp.apply(_Event(), then=True)
+    lp.apply(Event(), then=True)
     # (z_e None: the wall's default place, published as the number it is)
     want = {k: v for k, v in setup["then_params"].items() if k in live_params() and v is not None}
     assert want != {k: v for k, v in setup["params"].items() if k in want}
     assert wait_until(lambda: all(rt.published["params"][k] == v for k, v in want.items()))
-    viewer.hand.release(_Event())
+    viewer.hand.release(Event())
     rt.submit("pause").result(10)
 
 
