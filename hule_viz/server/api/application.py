@@ -38,7 +38,8 @@ Classroom (``hule-viz serve --classroom``)::
 
 Every request passes the gate first (:mod:`hule_viz.server.classroom.guard`): a ``Host`` that
 is not one of the server's names is 400, a state-changing request from another site 403, a
-body over 64 KiB 413, too many requests from one token or address 429 (``Retry-After``). In
+body over 64 KiB 413, in classroom mode too many requests from one token or address 429
+(``Retry-After``; loopback use has no rate limit). In
 classroom mode every route but ``/api/health`` and the join needs a token (``Authorization:
 Bearer``): 401 missing, 403 the wrong role.
 
@@ -58,7 +59,7 @@ import asyncio
 import contextlib
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import FastAPI
 
@@ -81,7 +82,11 @@ from hule_viz.server.classroom.hosts import HostPolicy
 from hule_viz.server.classroom.limits import BODY_LIMIT, RateLimiter
 from hule_viz.server.jobs import JobManager, SessionPool
 
-__all__ = ["create_app"]
+__all__ = ["CLASSROOM_READ_RATE", "CLASSROOM_WRITE_RATE", "create_app"]
+
+#: Classroom mode's rate limits per token or address: (requests per second, burst).
+CLASSROOM_WRITE_RATE: tuple[float, int] = (20.0, 40)
+CLASSROOM_READ_RATE: tuple[float, int] = (200.0, 400)
 
 
 def _methods_of(app: FastAPI) -> Callable[[str], list[str]]:
@@ -118,8 +123,8 @@ def create_app(
     clients: Any = None,
     room: Any = None,
     hosts: HostPolicy | None = None,
-    write_rate: tuple[float, int] | None = (20.0, 40),
-    read_rate: tuple[float, int] | None = (200.0, 400),
+    write_rate: tuple[float, int] | None | Literal["auto"] = "auto",
+    read_rate: tuple[float, int] | None | Literal["auto"] = "auto",
     body_limit: int = BODY_LIMIT,
 ) -> FastAPI:
     """The FastAPI app.
@@ -141,10 +146,16 @@ def create_app(
             on every route (None: no tokens, for loopback use).
         hosts: the server's own names (default: the loopback names).
         write_rate: (requests per second, burst) of state-changing requests per token or
-            address (None: no limit).
-        read_rate: the same for the other requests.
+            address (None: no limit; "auto": 20/s in bursts of 40 in classroom mode, no limit
+            for loopback use, where a script's sweep must not be throttled).
+        read_rate: the same for the other requests ("auto": 200/s in bursts of 400 in
+            classroom mode, no limit otherwise).
         body_limit: largest request body [bytes] (413 beyond).
     """
+    if write_rate == "auto":
+        write_rate = CLASSROOM_WRITE_RATE if room is not None else None
+    if read_rate == "auto":
+        read_rate = CLASSROOM_READ_RATE if room is not None else None
     pool = SessionPool(max_sessions=max_sessions, workers=workers, trace_rows=trace_rows)
     own_jobs = jobs is None
     manager = JobManager(workers=1) if jobs is None else jobs
