@@ -123,8 +123,8 @@ def create_app(
     clients: Any = None,
     room: Any = None,
     hosts: HostPolicy | None = None,
-    write_rate: tuple[float, int] | None | Literal["auto"] = "auto",
-    read_rate: tuple[float, int] | None | Literal["auto"] = "auto",
+    write_rate: tuple[float, int] | Literal["auto"] | None = "auto",
+    read_rate: tuple[float, int] | Literal["auto"] | None = "auto",
     body_limit: int = BODY_LIMIT,
 ) -> FastAPI:
     """The FastAPI app.
