@@ -29,7 +29,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     room = Classroom(join_code="ABC234", audit_path=tmp_path_factory.mktemp("a") / "audit.jsonl")
     serve = ServeApp(
         "127.0.0.1", free_port(), free_port(), room=room, start_paused=True,
-        runtime_kw={"process": False}, max_clients=3,
+        runtime_kw={"process": False}, max_clients=4,
         viewer_kw={"zwidth_model": "paddle", "zwidth_workers": 1},
     )  # fmt: skip
     serve.start()
@@ -110,3 +110,69 @@ def test_a_teacher_two_students_and_the_projector(app: Any, browser: Any) -> Non
     assert visible.count() == 0
     for page in (t, pj):
         page.context.close()
+
+
+TABLET = {"width": 820, "height": 1180}  # a tablet in portrait [CSS px]
+ARROW_X = (255, 32, 96)  # the drag handle's x arrow (the transform gizmo's axis colour)
+
+
+def test_a_tablet_in_portrait_gives_the_scene_half_the_screen_and_touch_drives_it(
+    app: Any, browser: Any
+) -> None:
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    room, clients = app.room, app.clients
+    ctx = browser.new_context(viewport=TABLET, has_touch=True)
+    page = ctx.new_page()
+    page.goto(room.urls["join_url"])
+    page.fill("#name", "Tab")
+    page.click("button[type=submit]")
+    page.get_by_text("the teacher sees it on the dashboard").first.wait_for(timeout=SLOW_MS)
+    rt = clients.get(next(p.sid for p in room.students() if p.name == "Tab"))
+    canvas = page.locator("canvas").first
+
+    def share() -> float:
+        box = canvas.bounding_box() or {"width": 0.0, "height": 0.0}
+        return float(box["width"] * box["height"]) / (TABLET["width"] * TABLET["height"])
+
+    # two columns would leave the scene ~15 % of the screen: the panels stack in one column
+    assert wait_until(lambda: share() >= 0.5, 60), share()
+    # a tap on a slider's track sets it (k_e: a tap at 80 % of the track)
+    k0 = rt.state()["params"]["k_e"]
+    track = page.locator(
+        f'[id="{page.locator("label", has_text="k_e [N/m]").first.get_attribute("for")}"]'
+    )
+    track.scroll_into_view_if_needed()
+    box = track.bounding_box()
+    page.touchscreen.tap(box["x"] + 0.8 * box["width"], box["y"] + box["height"] / 2)
+    assert wait_until(lambda: rt.state()["params"]["k_e"] > k0 + 1000.0, 60), k0
+    # a finger drags the hand target's x arrow: the target moves along +x
+    page.get_by_text("Person's hand").first.tap()
+    page.get_by_text("Hand pulls toward the red target").first.tap()
+    assert wait_until(lambda: rt.state()["hand_target"] is not None, 60)
+    x0 = float(rt.state()["hand_target"][0])
+    page.wait_for_timeout(2000)  # the gizmo drawn
+    img = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+    cbox = canvas.bounding_box()
+    ys, xs = np.nonzero(np.abs(img - np.array(ARROW_X)).sum(axis=2) < 40)
+    inside = xs < cbox["x"] + cbox["width"]
+    xs, ys = xs[inside], ys[inside]
+    assert xs.size > 50, "the x arrow is not on the screen"
+    i = np.argsort(xs)[int(xs.size * 0.85)]  # near the arrow's head, clear of the plane handle
+    sx, sy = float(xs[i]), float(ys[i])
+    cdp = ctx.new_cdp_session(page)
+
+    def touch(kind: str, x: float = 0.0, y: float = 0.0) -> None:
+        pts = [] if kind == "touchEnd" else [{"x": x, "y": y, "id": 1}]
+        cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": pts})
+
+    touch("touchStart", sx, sy)
+    for k in range(1, 11):
+        touch("touchMove", sx + 6.0 * k, sy + 1.3 * k)
+        page.wait_for_timeout(50)
+    touch("touchEnd")
+    assert wait_until(lambda: float(rt.state()["hand_target"][0]) > x0 + 0.01, 60), x0
+    ctx.close()

@@ -47,6 +47,7 @@ from hule_viz.server.viewer.actions import Actions
 from hule_viz.server.viewer.controls import RunControls, SessionControls
 from hule_viz.server.viewer.device_panel import DevicePanel
 from hule_viz.server.viewer.hand import HandPanel
+from hule_viz.server.viewer.layout import PanelLayout
 from hule_viz.server.viewer.lesson_panel import LessonPanel
 from hule_viz.server.viewer.overlays import SceneOverlays
 from hule_viz.server.viewer.plant_panel import PlantPanel
@@ -205,8 +206,6 @@ class LiveViewer:
         self.overlays = SceneOverlays(self.rt, srv)
         # a view from the front right of the person, onto the hand and the wall
         self.overlays.aim_camera(srv.initial_camera if self.client is None else self.client.camera)
-        gui.main_panel.dock_right()
-        gui.main_panel.set_width(400)
         gui.add_markdown(
             "### HULE: adaptive impedance control against a virtual wall\n"
             "A 7-DoF upper-limb exoskeleton, the paper's VDC controller, and a virtual wall "
@@ -244,8 +243,10 @@ class LiveViewer:
             )  # fmt: skip
         with self.panel.add_tab("Recordings", viser.Icon.DEVICE_FLOPPY):
             self.recordings = RecordingsPanel(srv, self.recordings_dir)
-        self.panel.dock_left()
-        self.panel.set_width(440)
+        self.layout = PanelLayout(
+            gui, self.panel, None if self.client is None else self.client.camera
+        )
+        """Both panels either side of the scene, or one column on a narrow screen."""
         self.panels: list[Panel] = [
             self.run_controls, self.replay, self.controls, self.plant, self.device,
         ]  # fmt: skip
