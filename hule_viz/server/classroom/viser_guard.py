@@ -32,6 +32,8 @@ log = logging.getLogger(__name__)
 
 _PATCH_LOCK = threading.Lock()
 PROJECTOR_PATH = "/projector"
+PREFIX_HEADERS = ("X-Forwarded-Prefix", "X-ProxyContextPath", "X-Forwarded-Context")
+"""Headers a path-prefix proxy adds (jupyter-server-proxy sets all three)."""
 
 
 def _cookies(header: str | None) -> dict[str, str]:
@@ -105,6 +107,12 @@ class ViserGuard:
             return Response(302, "Found", hdrs, b"")
         if path == PROJECTOR_PATH:
             return dataclasses.replace(request, path="/")
+        if path == "/" and any(headers.get(h) for h in PREFIX_HEADERS):
+            # behind a path-prefix proxy (jupyter-server-proxy: /user/NAME/hule-viz/): Viser's
+            # websocket URL is the page's URL without its trailing slash, which the proxy
+            # answers with a redirect; from .../index.html it is the page's own path
+            hdrs = Headers({"Location": "index.html", "Content-Length": "0"})
+            return Response(302, "Found", hdrs, b"")
         return request
 
     def principal_of(self, server: Any, client_id: int) -> tuple[Principal | None, str]:

@@ -194,8 +194,8 @@ class PlantPanel:
         """Show the session's plant when it changed (from this page, another, or the API) or
         the session refused the page's; put back a field whose typed value was refused."""
         now = (str(st.get("plant", "ideal")), dict(st.get("plant_set") or {}))
-        self._shown = now
         if now == self._seen and not self.act.take_refused("plant"):
+            self._shown = now
             return
         self._seen = now
         profile, overrides = now
@@ -203,3 +203,4 @@ class PlantPanel:
         set_quiet(self.dd_profile, profile)
         for name, value in self._values(profile, overrides).items():
             set_quiet(self.handles[name], value if isinstance(value, str) else float(value))
+        self._shown = now  # once the page shows it: a field typed after this is the user's
