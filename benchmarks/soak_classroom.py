@@ -59,7 +59,24 @@ class Page(threading.Thread):
         self.origin = url.split("/projector")[0].rstrip("/")
         self.stop_event = threading.Event()
         self.frames = 0
+        self.trace_updates = 0
+        """Updates of one trace plot received (the first plot whose data the page got)."""
+        self._plot: str | None = None
         self.error: str | None = None
+
+    def _count_traces(self, frame: bytes) -> None:
+        """Count the frame's data updates of the followed trace plot (Viser's wire format:
+        sizes, then zstd-compressed msgpack of {"messages": [...]})."""
+        import msgspec
+        import zstandard
+
+        size = int.from_bytes(frame[8:16], "little")
+        inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + size])
+        for m in msgspec.msgpack.decode(inner).get("messages", ()):
+            if m.get("type") != "GuiUpdateMessage" or "data" not in (m.get("updates") or {}):
+                continue
+            self._plot = self._plot or m.get("uuid")
+            self.trace_updates += m.get("uuid") == self._plot
 
     def run(self) -> None:
         import msgspec
@@ -80,10 +97,12 @@ class Page(threading.Thread):
                 ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
                 while not self.stop_event.is_set():
                     try:
-                        ws.recv(timeout=0.5)
+                        frame = ws.recv(timeout=0.5)
                     except TimeoutError:
                         continue
                     self.frames += 1
+                    if isinstance(frame, bytes):
+                        self._count_traces(frame)
         except ConnectionClosed:
             if not self.stop_event.is_set():
                 self.error = "closed by the server"
@@ -176,12 +195,14 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
         _call("PUT", f"{api}/api/classroom/projector", teacher, {"session": sids[0]})
         time.sleep(settle)
         f0 = [p.frames for p in pages]
+        u0 = [p.trace_updates for p in pages]
         t0 = time.monotonic()
         cores = _cores(proc.pid, window)
         dt = time.monotonic() - t0
         _, listed = _call("GET", f"{api}/api/sessions", teacher)
         p99 = [float(s.get("lateness_p99_ms") or 0.0) for s in listed or [] if s["id"] in sids]
         fps = [(p.frames - f) / dt for p, f in zip(pages, f0, strict=True)]
+        tps = [(p.trace_updates - u) / dt for p, u in zip(pages, u0, strict=True)]
         res.update(
             cpu_cores=cores,
             cpu_cores_per_student=(cores - res["cpu_cores_without_students"]) / max(n, 1),
@@ -189,6 +210,8 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
             p99_ms=p99,
             frames_per_student_page_hz=min(fps[1:]) if n else None,
             frames_projector_hz=fps[0],
+            traces_per_student_page_hz=min(tps[1:]) if n else None,
+            traces_projector_hz=tps[0],
             rss_end_mb=_rss_mb(proc.pid),
             errors={
                 "api": sum(p.errors for p in polls),
@@ -220,8 +243,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"{res['students']} students: worst tick lateness p99 {res['worst_p99_ms']:.3f} ms "
           f"({', '.join(f'{x:.3f}' for x in res['p99_ms'])}); student pages "
-          f"{res['frames_per_student_page_hz']:.0f} frames/s (the slowest), projector "
-          f"{res['frames_projector_hz']:.0f}/s")  # fmt: skip
+          f"{res['frames_per_student_page_hz']:.0f} frames/s and "
+          f"{res['traces_per_student_page_hz']:.1f} trace updates/s (the slowest), projector "
+          f"{res['frames_projector_hz']:.0f} frames/s, {res['traces_projector_hz']:.1f} trace "
+          "updates/s")  # fmt: skip
     print(f"server CPU {res['cpu_cores']:.2f} cores ({res['cpu_cores_without_students']:.2f} "
           f"without students): {res['cpu_cores_per_student']:.2f} cores per student; memory "
           f"{res['rss_start_mb']:.0f} -> {res['rss_end_mb']:.0f} MB")  # fmt: skip

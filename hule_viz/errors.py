@@ -3,12 +3,13 @@
 Every error that hule_viz raises on purpose derives from :class:`HuleVizError`, so a caller can
 catch the tool's own refusals apart from bugs. :class:`ParamError` names the parameter and its
 valid range; the command line turns it into exit status 2, the HTTP API into 422, the page into
-a message beside the control.
+a message beside the control. :class:`Unsupported` is a valid request that this kind of session
+cannot carry out (the HTTP API: 409).
 """
 
 from __future__ import annotations
 
-__all__ = ["HuleVizError", "ParamError"]
+__all__ = ["HuleVizError", "ParamError", "Unsupported"]
 
 
 class HuleVizError(Exception):
@@ -26,3 +27,16 @@ class ParamError(HuleVizError, ValueError):
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         # picklable across the live loop's process boundary
         return (ParamError, (self.name, self.message))
+
+
+class Unsupported(HuleVizError):
+    """A valid request this kind of session cannot carry out (a headless session has no wall
+    clock to scale and no device port); ``name`` is what it cannot do."""
+
+    def __init__(self, name: str, message: str) -> None:
+        super().__init__(f"{name}: {message}")
+        self.name = name
+        self.message = message
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (Unsupported, (self.name, self.message))

@@ -91,7 +91,8 @@ class PlantConfig:
     vel_filter_hz: float = _f(
         0.0, "Hz", 0.0, 5000.0,
         "Cut-off of the first-order low-pass on the backward-difference joint velocity; "
-        "0 = unfiltered; at most the Nyquist frequency 0.5/T.",
+        "0 = unfiltered. Discretised exactly (a = 1 - exp(-2 pi f T)): above the Nyquist "
+        "frequency 0.5/T it passes nearly everything.",
     )  # fmt: skip
     delay: int = _f(
         0, "samples", 0, 100,
@@ -231,10 +232,6 @@ class PlantConfig:
         """Raise :class:`ParamError` naming the first invalid field and its valid range."""
         for f in dataclasses.fields(self):
             setattr(self, f.name, _check(f, getattr(self, f.name)))
-        if self.vel_filter_hz > 0.5 / self.T:
-            raise ParamError("vel_filter_hz", f"out of range [0, {0.5 / self.T:g}] Hz")
-        if self.fs_cutoff_hz > 0.5 / self.T:
-            raise ParamError("fs_cutoff_hz", f"out of range [0, {0.5 / self.T:g}] Hz")
         if self.profile not in PLANT_PROFILES:
             raise ParamError("profile", f"{self.profile!r}; valid: {', '.join(PLANT_PROFILES)}")
 

@@ -46,6 +46,7 @@ from hule_viz.config import SessionConfig, apply_params, params_of, set_param
 from hule_viz.control import Controller, Kinematics, Measurement, make_controller
 from hule_viz.control._kernels import orientation_error
 from hule_viz.control.telemetry import ChannelWriter, controller_channels
+from hule_viz.errors import Unsupported
 from hule_viz.jsonable import to_json
 from hule_viz.model import RobotModel, load_model
 from hule_viz.params import TABLE, ParamError, live_params, validate_param
@@ -416,7 +417,8 @@ class Session:
         runtime only).
 
         Raises:
-            ParamError: an invalid command (nothing applied).
+            ParamError: an invalid command (nothing applied). Unsupported: a command of the
+                live runtime only (nothing applied).
         """
         if isinstance(cmd, SetParams):
             return to_json(self._set_params(dict(cmd.values)))  # type: ignore[no-any-return]
@@ -437,17 +439,15 @@ class Session:
         if isinstance(cmd, SetOptions):
             return self._set_options(cmd)
         if isinstance(cmd, DeviceCommand):  # the device port: hule-viz serve --device URL
-            raise ParamError("device", "live runtime only (hule-viz serve --device URL)")
+            raise Unsupported("device", "live runtime only (hule-viz serve --device URL)")
         raise ParamError("kind", f"not a command: {cmd!r}")
 
     def _set_options(self, cmd: SetOptions) -> dict[str, Any]:
         if cmd.time_scale is not None:
-            raise ParamError("time_scale", "only the live runtime has a wall clock to scale")
+            raise Unsupported("time_scale", "only the live runtime has a wall clock to scale")
         if cmd.loop_scenario is not None:
-            raise ParamError(
-                "loop_scenario", "only the live runtime loops a scenario; a headless session "
-                "stops at its end (send reset to start again)",
-            )  # fmt: skip
+            raise Unsupported("loop_scenario", "only the live runtime loops a scenario; a "
+                              "headless one stops at its end (send reset)")  # fmt: skip
         if cmd.rebuilds():
             values: dict[str, Any] = {
                 k: getattr(cmd, k)

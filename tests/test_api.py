@@ -255,9 +255,19 @@ BAD_REQUESTS = [
     ("GET", "/api/sessions/{sid}/trace?seconds=inf", "", "seconds"),
     ("GET", "/api/sessions/{sid}/trace?seconds=-1", "", "seconds"),
     ("GET", "/api/sessions/{sid}/trace?format=xml", "", "format"),
-    ("GET", "/api/sessions/{sid}/trace?channels=torque", "", "channels"),
-    ("GET", "/api/sessions/live/trace?channels=torque", "", "channels"),
+    ("GET", "/api/sessions/{sid}/trace?channels=,,", "", "channels"),
 ]
+
+
+@pytest.mark.parametrize("where", ["{sid}", "live"])
+def test_a_channel_the_trace_does_not_have_is_404_listing_the_ones_it_has(
+    client: TestClient, sid: str, where: str
+) -> None:
+    r = client.get(f"/api/sessions/{where.replace('{sid}', sid)}/trace?channels=f_c,torque")
+    assert r.status_code == 404, r.text
+    message = r.json()["message"]
+    assert message.startswith("channels: this trace has no channel 'torque'")
+    assert "f_c" in message.split("it has:")[1]
 
 
 @pytest.mark.parametrize(("method", "path", "text", "name"), BAD_REQUESTS)
@@ -722,13 +732,19 @@ def _schema_case_runner(
             failures.append(f"{case.method} {case.formatted_path} {body!r}: {r.text[:300]}")
         elif r.status_code >= 400:
             assert "message" in json.loads(r.content), r.text
+        try:  # every built-in check: declared status codes and schemas, Allow on 405, ...
+            case.validate_response(r)
+        except Exception as exc:  # a failed check
+            failures.append(f"{case.method} {case.formatted_path} {body!r}: {str(exc)[:400]}")
 
     return run
 
 
 @pytest.mark.slow
 def test_fuzz_the_openapi_schema(app: FastAPI, client: TestClient, sid: str) -> None:
-    """Schemathesis: positive and negative cases for every operation; no 5xx, ever."""
+    """Schemathesis: positive and negative cases for every operation; no 5xx, ever, and every
+    built-in check passes (the answer's status declared, its body matching the schema, a
+    schema-valid request accepted, a schema-invalid one refused)."""
     schemathesis = pytest.importorskip("schemathesis")
     from hypothesis.errors import Unsatisfiable
     from schemathesis import GenerationMode

@@ -24,6 +24,7 @@ from hule_viz.commands import (
     parse_command,
 )
 from hule_viz.config import SessionConfig
+from hule_viz.errors import Unsupported
 from hule_viz.params import HAND_TARGET_LIMIT, ParamError, live_params
 from hule_viz.plant_config import make_plant_config
 from hule_viz.session import Session
@@ -128,7 +129,7 @@ def test_apply_every_command_to_a_headless_session(session: Session) -> None:
     assert session.apply(Play()) == {"paused": False, "headless": True}
     assert session.apply(Pause()) == {"paused": True, "headless": True}
     assert session.plant.time == t
-    with pytest.raises(ParamError, match="loop_scenario"):
+    with pytest.raises(Unsupported, match="loop_scenario"):
         session.apply(SetOptions(loop_scenario=True))
     session.apply(SetOptions(scenario="square"))
     assert session.cfg.scenario == "square" and session.plant.time == 0.0  # it reset

@@ -68,7 +68,7 @@ def test_overrides_apply_on_top_of_a_profile() -> None:
         ("ideal", {"delay": 1.5}, "delay", "not an integer"),
         ("ideal", {"v_max": 0.0}, "v_max", "(0, 1000]"),
         ("ideal", {"accel_estimator": "guess"}, "accel_estimator", "accelerometer"),
-        ("ideal", {"vel_filter_hz": 600.0}, "vel_filter_hz", "500"),
+        ("ideal", {"vel_filter_hz": 6000.0}, "vel_filter_hz", "[0, 5000] Hz"),
     ],
 )
 def test_bad_input_names_the_field_and_its_range(

@@ -10,7 +10,7 @@ from hule_viz.device.live import CouplingConfig, DeviceLink
 from hule_viz.device.lockstep import LockstepDevice
 from hule_viz.device.remote import FramedDevice
 from hule_viz.device.safety import SafetyConfig
-from hule_viz.errors import ParamError
+from hule_viz.errors import ParamError, Unsupported
 
 
 def linked(mode: str, **hand: float) -> tuple[LockstepDevice, DeviceLink, object]:
@@ -89,7 +89,7 @@ def test_device_port_commands_over_a_pty() -> None:
         port.apply({"action": "connect", "url": "tcp://h:1"}, session)
     with pytest.raises(ParamError, match="action"):
         port.apply({"action": "launch"}, session)
-    with pytest.raises(ParamError, match="device"):
+    with pytest.raises(Unsupported, match="no device is connected"):
         port.apply({"action": "rearm"}, session)
     with SimulatedDevice(transport="pty", hand_k=100.0, hand_amp=0.005, hand_freq=2.0) as sim:
         st = port.apply({"action": "connect", "url": sim.url, "mode": "hand"}, session)

@@ -23,7 +23,7 @@ from hule_viz.analysis.paddle.experiments import make_paddle_session
 from hule_viz.commands import DeviceCommand, command_from_dict, command_to_dict, parse_command
 from hule_viz.config import SessionConfig
 from hule_viz.device.simulate import SimulatedDevice
-from hule_viz.errors import ParamError
+from hule_viz.errors import ParamError, Unsupported
 from hule_viz.server.runtime.live import LiveRuntime
 from hule_viz.session import Session
 
@@ -88,7 +88,7 @@ def test_device_command_names_the_bad_parameter(
 
 def test_a_headless_session_refuses_the_device_command() -> None:
     s = Session(SessionConfig(controller="impedance", t_f=1.0))
-    with pytest.raises(ParamError, match="live runtime only") as info:
+    with pytest.raises(Unsupported, match="live runtime only") as info:
         s.apply(DeviceCommand("rearm"))
     assert info.value.name == "device"
 

@@ -17,6 +17,7 @@ import pytest
 from _net import free_port, wait_until
 
 from hule_viz.config import SessionConfig
+from hule_viz.errors import Unsupported
 from hule_viz.params import ParamError, validate_param
 from hule_viz.resources import asset_path
 from hule_viz.server import scene as scene_mod
@@ -440,7 +441,7 @@ def test_a_plant_change_rebuilds_the_live_session(rt: LiveRuntime) -> None:
     rt.submit("step", n=15).result(10)  # the rebuilt session's rows reach the ring
     cols, rows = rt.trace_window(1.0)
     assert len(rows) == 15 and rows[-1, cols.index("t")] == pytest.approx(14 * rt.T)
-    with pytest.raises(ParamError, match="T"):  # the loop's period is fixed while it runs
+    with pytest.raises(Unsupported, match="T"):  # the loop's period is fixed while it runs
         rt.submit("set_options", plant_set={"T": 0.002}).result(5)
     assert rt.state()["plant"] == "able"  # refused: nothing changed
 

@@ -27,7 +27,7 @@ from hule_viz.device.live import LINK_MODES, CouplingConfig, DeviceLink
 from hule_viz.device.remote import FramedDevice, connect
 from hule_viz.device.safety import SafetyConfig
 from hule_viz.device.transport import parse_url
-from hule_viz.errors import HuleVizError, ParamError
+from hule_viz.errors import HuleVizError, ParamError, Unsupported
 from hule_viz.session import Session
 
 __all__ = ["ACTIONS", "TRACE_COLUMNS", "DevicePort", "open_device"]
@@ -110,7 +110,7 @@ class DevicePort:
         if action == "disconnect":
             return self.disconnect(session)
         if self.link is None:
-            raise ParamError("device", "no device is connected")
+            raise Unsupported("device", "no device is connected")
         if action == "mode":
             self.link.set_mode(str(payload.get("mode")))
         else:

@@ -30,9 +30,11 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from hule_viz.commands import COMMAND_KINDS, DEVICE_ACTIONS, TIME_SCALE_RANGE
 from hule_viz.errors import HuleVizError, ParamError
 from hule_viz.jsonable import to_json
 from hule_viz.params import TABLE
+from hule_viz.plant_config import plant_fields
 from hule_viz.recording import RecordingError
 from hule_viz.server.classroom.refusal import Refusal
 from hule_viz.server.jobs import PoolFullError, SessionBusyError
@@ -115,7 +117,17 @@ def _loc_text(loc: Any) -> str:
         items = items[1:]
     if not items or isinstance(items[0], int):  # the body itself (or a position in its text)
         return "body"
+    if items and items[0] in COMMAND_KINDS:  # a command's tag (the body's discriminator)
+        items = items[1:]
+    if items[:1] == ["payload"]:  # a command's argument, past the device action's tag
+        names = [str(i) for i in items[1:] if isinstance(i, str) and i not in DEVICE_ACTIONS]
+        keep = 2 if names[:1] == ["plant_set"] else 1  # a plant field: plant_set.delay
+        return ".".join(["payload", *names[:keep]])
+    if not items or isinstance(items[0], int):
+        return "body"
     text = str(items[0])
+    if text == "plant_set" and len(items) > 1 and isinstance(items[1], str):
+        return f"plant_set.{items[1]}"  # a plant field
     for item in items[1:]:
         if isinstance(item, int):
             text += f"[{item}]"
@@ -128,9 +140,21 @@ def _line(error: dict[str, Any]) -> str:
     """``"name: what pydantic says"``, with the table's unit and range for a table parameter."""
     where = _loc_text(error.get("loc", ()))
     text = f"{where}: {error.get('msg', 'invalid')}"
-    spec = TABLE.get(where.split("[", 1)[0])
-    if spec is not None and error.get("type") != "extra_forbidden":
+    name = where.removeprefix("payload.")
+    spec = TABLE.get(name.split("[", 1)[0])
+    if name == "time_scale":
+        text += f" (range [{TIME_SCALE_RANGE[0]:g}, {TIME_SCALE_RANGE[1]:g}])"
+    elif spec is not None and error.get("type") != "extra_forbidden":
         text += f" ({spec.describe()})"
+    elif name.startswith("plant_set."):
+        fields = plant_fields()
+        meta = fields.get(name.split(".", 1)[1])
+        if meta is None:
+            text += f"; valid plant fields: {', '.join(fields)}"
+        elif meta["range"] is not None:
+            lo, hi = meta["range"]
+            unit = f" {meta['unit']}" if meta["unit"] not in ("", "-") else ""
+            text += f" (range {'(' if meta.get('lo_open') else '['}{lo:g}, {hi:g}]{unit})"
     return text
 
 

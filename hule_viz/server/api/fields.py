@@ -17,8 +17,11 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, create_model
 
 from hule_viz.params import TABLE, ParamSpec
+from hule_viz.plant_config import plant_fields
 
-__all__ = ["BODY", "Int", "body_model", "int_in", "response_model", "spec_field"]
+__all__ = [
+    "BODY", "Int", "body_model", "int_in", "plant_set_model", "response_model", "spec_field",
+]  # fmt: skip
 
 BODY = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 """Request bodies: unknown fields, NaN, infinities, strings for numbers are refused."""
@@ -58,9 +61,46 @@ def _request_type(spec: ParamSpec) -> Any:
         t = Literal[spec.choices]
     elif spec.kind == "bool":
         t = bool
-    else:  # overrides: {plant field: value}, checked by the table
-        t = dict[str, Any]
+    else:  # overrides: {plant field: value}
+        t = plant_set_model()
     return t | None if spec.optional else t
+
+
+def _plant_field_type(name: str, meta: dict[str, Any]) -> Any:
+    """The type of one plant field's value (from :func:`hule_viz.plant_config.plant_fields`)."""
+    if meta.get("choices") is not None:
+        return Literal[tuple(meta["choices"])]
+    if meta["range"] is None:
+        return str
+    lo, hi = meta["range"]
+    if isinstance(meta["default"], int) and not isinstance(meta["default"], bool):
+        return int_in(int(lo), int(hi))
+    low = Field(gt=lo) if meta.get("lo_open") else Field(ge=lo)
+    return Annotated[float, low, Field(le=hi)]
+
+
+_PLANT_SET: list[type[BaseModel]] = []
+
+
+def plant_set_model() -> type[BaseModel]:
+    """The body of ``plant_set``: any of the plant's fields, each with its type and range
+    (:func:`hule_viz.plant_config.plant_fields`), no other key."""
+    if not _PLANT_SET:
+        fields = {
+            name: (_plant_field_type(name, meta), Field(None, description=_field_doc(meta)))
+            for name, meta in plant_fields().items()
+        }
+        doc = "Plant field overrides on top of the profile (GET /api/plant lists the fields)."
+        _PLANT_SET.append(create_model("PlantSet", __config__=BODY, __doc__=doc, **fields))
+    return _PLANT_SET[0]
+
+
+def _field_doc(meta: dict[str, Any]) -> str:
+    unit = f" [{meta['unit']}]" if meta["unit"] not in ("", "-") else ""
+    if meta["range"] is None:
+        return f"{meta['doc']}{unit}"
+    lo, hi = meta["range"]
+    return f"{meta['doc']}{unit}, range {'(' if meta.get('lo_open') else '['}{lo:g}, {hi:g}]"
 
 
 def _description(spec: ParamSpec) -> str:

@@ -26,7 +26,6 @@ from hule_viz.server.api.errors import ApiError
 from hule_viz.server.api.ownership import check_run, may_see_session
 from hule_viz.server.api.schemas import (
     MAX_RUN_S,
-    CommandRequest,
     CommandResult,
     Created,
     Health,
@@ -39,6 +38,7 @@ from hule_viz.server.api.schemas import (
     SessionInfo,
     TraceJSON,
 )
+from hule_viz.server.api.schemas_commands import CommandRequest, payload_dict
 from hule_viz.server.api.traces import trace_response
 
 __all__ = ["SID", "router", "session_config"]
@@ -163,7 +163,7 @@ async def send_command(
     """Any command of the command model: the same a recording's events and the page send."""
     session = ctx.sessions.get(sid)
     try:
-        cmd = parse_command(body.kind, body.payload)
+        cmd = parse_command(body.kind, payload_dict(body))
     except ParamError as exc:
         loc = ("body", "payload", exc.name)
         raise ApiError(422, f"payload.{exc.name}: {exc.message}", loc) from exc
@@ -202,7 +202,12 @@ async def get_trace(
     ] = None,
     channels: Annotated[
         str | None,
-        Query(max_length=2000, description="comma-separated channels or columns (x, x0, f_c)"),
+        Query(
+            max_length=2000,
+            pattern=r"[A-Za-z0-9_]",  # at least one name
+            description="comma-separated channels or columns (x, x0, f_c); one the trace "
+            "does not have: 404",
+        ),
     ] = None,
 ) -> Response:
     columns, data = await ctx.sessions.get(sid).trace(seconds, decimate, channels)

@@ -12,9 +12,8 @@ import os
 import re
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, ValidationInfo, create_model, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, create_model, field_validator
 
-from hule_viz.commands import COMMAND_KINDS
 from hule_viz.params import TABLE, live_params
 from hule_viz.server.api.fields import BODY, Int, body_model, int_in, response_model, spec_field
 
@@ -55,22 +54,6 @@ SessionCreate = body_model(
 )
 
 
-class CommandRequest(BaseModel):
-    """One command of the command model (``hule_viz.commands``), in its wire form."""
-
-    model_config = BODY
-
-    kind: Literal[COMMAND_KINDS] = Field(  # type: ignore[valid-type]
-        description="set_params, reset, set_hand_target, step, run_for, play, pause, set_options"
-    )
-    payload: dict[str, Any] = Field(
-        default_factory=dict,
-        description="its arguments: set_params the live parameters; set_hand_target target "
-        "(x, y, z) [m] or null and stiffness [N/m]; step n; run_for duration [s]; set_options "
-        "scenario, controller, model, plant, plant_set, loop_scenario (live only)",
-    )
-
-
 class PlantTable(BaseModel):
     profiles: dict[str, dict[str, Any]] = Field(description="every profile: {field: value}")
     fields: dict[str, dict[str, Any]] = Field(
@@ -108,8 +91,8 @@ class SessionInfo(BaseModel):
         None, description='the safety layer\'s latched cut: {"t" [s], "reason"} (null: none)'
     )
     light: dict[str, str] | None = Field(
-        None, description='the page\'s light: {"state": passive|active|cut|diverged, "energy", '
-        '"text"}',
+        None,
+        description='the page\'s light: {"state": passive|active|cut|diverged, "energy", "text"}',
     )
     f_c: float | str = Field(description="contact force [N]")
     busy: bool = Field(description="a run or another operation holds the session")
@@ -121,7 +104,8 @@ class SessionInfo(BaseModel):
     model: str | None = Field(None, description="MJCF model")
     params: Params  # type: ignore[valid-type]
     device: dict[str, Any] | None = Field(
-        None, description="live only: the device port's block (docs/device_port.md): "
+        None,
+        description="live only: the device port's block (docs/device_port.md): "
         '"connected", "url", "mode", round trip "rtt_ms_p50"/"rtt_ms_p99" [ms], "lost", '
         '"cuts", "fault", the device\'s own "device" report; null: headless',
     )
@@ -210,10 +194,24 @@ _TF, _tf_field = spec_field("t_f", 5.0)
 _Controller, _controller_field = spec_field("controller")
 
 
+def _values_by_element(schema: dict[str, Any]) -> None:
+    """The schema says each element's range of ``values`` (JSON Schema ``if``/``then``)."""
+    rules = []
+    for element, name in ZW_RANGE.items():
+        spec = TABLE[name]
+        items = {"type": "number", "minimum": spec.lo, "maximum": spec.hi}
+        values = {"anyOf": [{"type": "array", "items": items}, {"type": "null"}]}
+        rules.append({
+            "if": {"properties": {"element": {"const": element}}, "required": ["element"]},
+            "then": {"properties": {"values": values}},
+        })  # fmt: skip
+    schema["allOf"] = rules
+
+
 class ZwidthBase(BaseModel):
     """A Z-width sweep (as ``hule-viz zwidth``)."""
 
-    model_config = BODY
+    model_config = ConfigDict(**BODY, json_schema_extra=_values_by_element)
 
     element: Literal["damping", "mass", "tdpa"] = Field(description="damping element swept")
     values: list[float] | None = Field(

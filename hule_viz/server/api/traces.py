@@ -23,7 +23,8 @@ def select(columns: list[str], channels: str | None) -> list[int] | None:
     A channel name (``x``) selects its components (``x0``, ``x1``, ``x2``).
 
     Raises:
-        ApiError: 422 for an unknown channel (listing the valid ones) or an empty list.
+        ApiError: 404 for a channel this session's trace does not have (listing the ones it
+            has: the optional channels depend on the controller), 422 for an empty list.
     """
     if channels is None:
         return None
@@ -38,8 +39,8 @@ def select(columns: list[str], channels: str | None) -> list[int] | None:
         if not comp:
             chans = sorted({c.rstrip("0123456789") for c in columns} | set(columns))
             raise ApiError(
-                422,
-                f"channels: unknown channel {name!r}; valid: {', '.join(chans)}",
+                404,
+                f"channels: this trace has no channel {name!r}; it has: {', '.join(chans)}",
                 ("query", "channels"),
             )
         idx.extend(comp)

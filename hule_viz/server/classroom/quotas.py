@@ -5,10 +5,11 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from hule_viz.server.classroom.refusal import Refusal
 
-__all__ = ["Quotas", "StudentUse", "folder_bytes"]
+__all__ = ["Allowance", "Quotas", "StudentUse", "folder_bytes"]
 
 
 def folder_bytes(path: Path) -> int:
@@ -91,3 +92,42 @@ class StudentUse:
                 if item in items:
                     return str(key)
         return None
+
+
+@dataclass(frozen=True)
+class Allowance:
+    """One student's share of the class, as their live page applies it: the recordings they
+    see (their own) and their Z-width jobs (at most ``jobs`` at a time, page and API alike).
+
+    Args:
+        use: the class's :class:`StudentUse`.
+        key: the student's principal key.
+        jobs: their jobs at a time (the class's ``Quotas.jobs``).
+    """
+
+    use: StudentUse
+    key: str
+    jobs: int = 1
+
+    def recordings(self) -> set[str]:
+        """The ids of the student's recordings."""
+        return self.use.of("recordings", self.key)
+
+    def job_refusal(self, jobs: Any) -> str | None:
+        """Why the student may not start a job now (None: they may); ``jobs`` the server's
+        :class:`~hule_viz.server.jobs.JobManager`."""
+
+        def active(jid: str) -> bool:
+            try:
+                return bool(jobs.get(jid).active)
+            except KeyError:  # forgotten by the manager: done long ago
+                return False
+
+        running = sorted(j for j in self.use.of("jobs", self.key) if active(j))
+        if len(running) < self.jobs:
+            return None
+        return f"a student runs {self.jobs} sweep at a time; {running[0]} is still running"
+
+    def job_started(self, job_id: str) -> None:
+        """Note the student's new job."""
+        self.use.add("jobs", self.key, job_id)

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 from hule_viz.server.classroom.audit import AuditLog
 from hule_viz.server.classroom.join import JoinDesk
-from hule_viz.server.classroom.quotas import Quotas, StudentUse
+from hule_viz.server.classroom.quotas import Allowance, Quotas, StudentUse
 from hule_viz.server.classroom.refusal import Refusal
 from hule_viz.server.classroom.roles import Principal, Role
 from hule_viz.server.classroom.seat import Seat
@@ -216,7 +216,8 @@ class Classroom:
             owner=principal.key,
             label=f"**{principal.name}**: you drive your own sandbox **{sid}**; the teacher "
             "sees it on the dashboard.",
-            viewer_kw={"zwidth_workers": self.quotas.workers},
+            viewer_kw={"zwidth_workers": self.quotas.workers,
+                       "allowance": Allowance(self.use, principal.key, self.quotas.jobs)},
             locked=lambda: self.is_locked(principal.sid),
             on_command=lambda cmd: self._page_command(principal, cmd),
         )

@@ -70,7 +70,7 @@ from hule_viz.commands import (
     command_payload,
 )
 from hule_viz.device.port import TRACE_COLUMNS, DevicePort
-from hule_viz.errors import ParamError
+from hule_viz.errors import ParamError, Unsupported
 from hule_viz.jsonable import to_json
 from hule_viz.server.runtime.ring import Ring
 from hule_viz.server.runtime.sched import raise_priority
@@ -396,7 +396,7 @@ class RuntimeLoop:
     def _set_options(self, cmd: SetOptions) -> dict[str, Any]:
         s = self.session
         if cmd.plant_set is not None and float(cmd.plant_set.get("T", self.T)) != self.T:
-            raise ParamError(
+            raise Unsupported(
                 "T", f"the live loop's control period is fixed at {self.T:g} s while it runs"
             )
         out: dict[str, Any] = {}

@@ -100,6 +100,9 @@ class LiveViewer:
         zwidth_values: element values it sweeps, per element (default: the paper's grids).
         zwidth_workers: worker processes of a sweep.
         recordings_dir: the folder the Recordings tab lists (the API's recordings folder).
+        allowance: a student's page: their share of the class
+            (:class:`~hule_viz.server.classroom.quotas.Allowance`): the Recordings tab lists
+            their recordings only, and their Z-width jobs count against their quota.
     """
 
     def __init__(
@@ -122,6 +125,7 @@ class LiveViewer:
         zwidth_values: dict[str, list[float]] | None = None,
         zwidth_workers: int = 2,
         recordings_dir: str | Path = DEFAULT_DIR,
+        allowance: Any = None,
     ) -> None:
         if not (5.0 <= scene_hz <= 120.0):
             raise ParamError("scene_hz", f"{scene_hz:g} Hz out of range [5, 120]")
@@ -156,6 +160,7 @@ class LiveViewer:
         self._count_t0 = time.perf_counter()
         self._status_html = ""
         self.recordings_dir = Path(recordings_dir)
+        self.allowance = allowance
         self._build(trace_points, jobs, zwidth_model, zwidth_values, zwidth_workers)
 
     # ------------------------------------------------------------------ lifecycle
@@ -241,8 +246,10 @@ class LiveViewer:
                 self.rt, srv, act, jobs=jobs, model=zwidth_model, values=zwidth_values,
                 workers=zwidth_workers,
             )  # fmt: skip
+            self.zwidth.allowance = self.allowance
         with self.panel.add_tab("Recordings", viser.Icon.DEVICE_FLOPPY):
-            self.recordings = RecordingsPanel(srv, self.recordings_dir)
+            only = self.allowance.recordings if self.allowance is not None else None
+            self.recordings = RecordingsPanel(srv, self.recordings_dir, only=only)
         self.layout = PanelLayout(
             gui, self.panel, None if self.client is None else self.client.camera
         )

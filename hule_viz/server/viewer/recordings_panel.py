@@ -10,10 +10,12 @@ docs/recording.md).
 from __future__ import annotations
 
 import html
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from hule_viz.recording import DEFAULT_DIR, list_recordings
+from hule_viz.recording.store import recording_id
 
 __all__ = ["RecordingsPanel", "recordings_markdown"]
 
@@ -48,8 +50,15 @@ def recordings_markdown(items: list[dict[str, Any]], directory: Path) -> str:
 class RecordingsPanel:
     """The Recordings tab of the page (built inside the tab's context)."""
 
-    def __init__(self, srv: Any, directory: str | Path = DEFAULT_DIR) -> None:
+    def __init__(
+        self,
+        srv: Any,
+        directory: str | Path = DEFAULT_DIR,
+        only: Callable[[], set[str]] | None = None,
+    ) -> None:
         self.directory = Path(directory)
+        self.only = only
+        """The ids of the recordings listed (a student's own; None: every one)."""
         gui = srv.gui
         self.md = gui.add_markdown(self.text())
         button = gui.add_button("Refresh the list")
@@ -58,6 +67,9 @@ class RecordingsPanel:
     def text(self) -> str:
         """The list as markdown, read from disk now."""
         items = list_recordings(self.directory, include_interrupted=True)
+        if self.only is not None:
+            mine = self.only()
+            items = [it for it in items if recording_id(str(it["file"])) in mine]
         return recordings_markdown(items, self.directory)
 
     def refresh(self) -> None:

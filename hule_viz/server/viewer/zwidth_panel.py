@@ -10,11 +10,9 @@ settings the lookup keys (:func:`.zwidth_maps.map_settings`: the map's criterion
 sweep of both answers it too): its trials run in worker processes at a lowered priority, while
 the live loop keeps its own process, so the sweep does not make the loop late. The progress bar
 shows the sweep's own fraction done (after every trial), the curve fills in as each value's
-search ends, a cancel button stops the sweep between trials, and the result lands in the Z-width
-cache. The worker processes are forked from a template process that the server starts at launch
-(:func:`warm_sweep_workers`: modules and compiled kernels loaded, the default configuration's
-approach to the wall done); they are kept between computations (:mod:`.zwidth_pool`) and
-stopped after :data:`IDLE_S` without a computation, and when the page closes.
+search ends, a cancel button stops it between trials, and the result lands in the cache. The
+workers fork from a template started at launch (:func:`warm_sweep_workers`), are kept between
+computations (:mod:`.zwidth_pool`) and stop after :data:`IDLE_S` idle or with the page.
 """
 
 from __future__ import annotations
@@ -50,14 +48,8 @@ from hule_viz.server.viewer.zwidth_maps import (
 )
 from hule_viz.server.viewer.zwidth_pool import SweepPool
 
-__all__ = [
-    "ELEMENT_AXIS",
-    "ZWIDTH_CACHE_DIRS",
-    "ZwidthPanel",
-    "live_config",
-    "load_zwidth_curve",
-    "warm_sweep_workers",
-]
+__all__ = ["ELEMENT_AXIS", "ZWIDTH_CACHE_DIRS", "ZwidthPanel", "live_config",
+           "load_zwidth_curve", "warm_sweep_workers"]  # fmt: skip
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +154,8 @@ class _Sweep:
 
 
 class ZwidthPanel:
-    """The Z-width tab, built in the current GUI container.
+    """The Z-width tab, built in the current GUI container (``allowance``: a student's share of
+    the class's jobs, :class:`~hule_viz.server.classroom.quotas.Allowance`, or None).
 
     Args:
         runtime: the live runtime (its parameters select the element and the red stem).
@@ -174,6 +167,8 @@ class ZwidthPanel:
         values: element values swept per element (default: the paper's grids).
         workers: worker processes of a sweep.
     """
+
+    allowance: Any = None
 
     def __init__(
         self,
@@ -299,6 +294,10 @@ class ZwidthPanel:
         if self.running:
             self.act.notify(event, "Z-width", "a computation is already running")
             return
+        refusal = self.allowance.job_refusal(self.jobs) if self.allowance is not None else None
+        if refusal is not None:  # a student's page: their API jobs count too
+            self.act.notify(event, "Z-width", refusal)
+            return
         target = self._target(st)
         sweep = _Sweep(target, list(self.values[element]))
         cfg = live_config(self.rt, st)
@@ -316,13 +315,9 @@ class ZwidthPanel:
             def body() -> None:
                 _lower_priority()
                 ex = self.pool.take()
-                kw: dict[str, Any] = {
-                    "executor": ex,
-                    "progress": progress,
-                    "on_point": sweep.on_point,
-                    "cancel": progress.cancelled,
-                    "settings": settings,  # the map's criterion alone, its energy
-                }
+                kw: dict[str, Any] = {"executor": ex, "progress": progress,
+                                      "on_point": sweep.on_point, "cancel": progress.cancelled,
+                                      "settings": settings}  # the map's criterion, its energy
                 try:
                     out["result"] = zwidth.run_zwidth(
                         element, sweep.values, model=settings.model, t_f=settings.t_f,
@@ -349,6 +344,8 @@ class ZwidthPanel:
         except PoolFullError as exc:
             self.act.notify(event, "Z-width", str(exc))
             return
+        if self.allowance is not None:
+            self.allowance.job_started(sweep.job.id)
         self.sweep = sweep
         self._shown_points = -1
         self._note = ""
