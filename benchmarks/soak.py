@@ -3,7 +3,7 @@
     python benchmarks/soak.py                      # 30 minutes, four browsers, an API client
     python benchmarks/soak.py --minutes 3
     python benchmarks/soak.py --capacity           # per-client mode: sessions held in real time
-    python benchmarks/soak.py --classroom 3        # a class: benchmarks/soak_classroom.py
+    python benchmarks/soak.py --classroom 3 --window 1800   # a class, 30 min: soak_classroom.py
 
 **Soak** (default). The server (the page, the shared live session, the API) runs in a child process
 of this script, as ``hule-viz serve`` runs it. Four headless Chromium pages join and leave on a
@@ -459,7 +459,10 @@ def main() -> int:
     ap.add_argument("--api-port", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.classroom:  # a class: benchmarks/soak_classroom.py
-        return __import__("benchmarks.soak_classroom").soak_classroom.main([str(args.classroom)])
+        fwd = [str(args.classroom), "--window", str(args.window), "--settle", str(args.settle)]
+        return __import__("benchmarks.soak_classroom").soak_classroom.main(
+            fwd + (["--json"] if args.json else [])
+        )
     if args.child:
         return _child(args)
     logging.basicConfig(level=logging.WARNING)

@@ -177,7 +177,7 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
         pages.append(Page(f"{page}/projector", f"hule_projector={proj_token}"))
         for t in [*polls, *pages]:
             t.start()
-        res["cpu_cores_without_students"] = _cores(proc.pid, window)
+        res["cpu_cores_without_students"] = _cores(proc.pid, min(window, 20.0))
         sids = []
         for i in range(n):
             status, j = _call("POST", f"{api}/api/classroom/join", None,
@@ -196,9 +196,15 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
         time.sleep(settle)
         f0 = [p.frames for p in pages]
         u0 = [p.trace_updates for p in pages]
-        t0 = time.monotonic()
-        cores = _cores(proc.pid, window)
+        res["rss_joined_mb"] = _rss_mb(proc.pid)  # every student in: the memory's baseline
+        t0, c0 = time.monotonic(), _cpu_s(proc.pid)
+        samples = []
+        while (left := window - (time.monotonic() - t0)) > 0:  # a memory sample a minute
+            time.sleep(min(60.0, left))
+            samples.append(round(_rss_mb(proc.pid), 1))
         dt = time.monotonic() - t0
+        cores = (_cpu_s(proc.pid) - c0) / dt
+        res["rss_per_minute_mb"] = samples
         _, listed = _call("GET", f"{api}/api/sessions", teacher)
         p99 = [float(s.get("lateness_p99_ms") or 0.0) for s in listed or [] if s["id"] in sids]
         fps = [(p.frames - f) / dt for p, f in zip(pages, f0, strict=True)]
@@ -213,6 +219,7 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
             traces_per_student_page_hz=min(tps[1:]) if n else None,
             traces_projector_hz=tps[0],
             rss_end_mb=_rss_mb(proc.pid),
+            window_s=dt,
             errors={
                 "api": sum(p.errors for p in polls),
                 "api_calls": sum(p.calls for p in polls),
@@ -238,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     res = run_classroom(args.students, args.window, args.settle)
+    res["rss_growth_pct"] = 100.0 * (res["rss_end_mb"] / res["rss_joined_mb"] - 1.0)
+    window_min = res["window_s"] / 60.0
     if args.json:
         print(json.dumps(res))
         return 0
@@ -249,7 +258,10 @@ def main(argv: list[str] | None = None) -> int:
           "updates/s")  # fmt: skip
     print(f"server CPU {res['cpu_cores']:.2f} cores ({res['cpu_cores_without_students']:.2f} "
           f"without students): {res['cpu_cores_per_student']:.2f} cores per student; memory "
-          f"{res['rss_start_mb']:.0f} -> {res['rss_end_mb']:.0f} MB")  # fmt: skip
+          f"{res['rss_start_mb']:.0f} MB without students, {res['rss_joined_mb']:.0f} MB with "
+          "them, "
+          f"{res['rss_end_mb']:.0f} MB at the end ({res['rss_growth_pct']:+.1f} % over the "
+          f"{window_min:.1f} min window)")  # fmt: skip
     print("errors:", json.dumps(res["errors"]))
     return 0
 
