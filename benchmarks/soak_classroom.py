@@ -1,6 +1,7 @@
 """Classroom capacity: N students, the dashboard and a projector on ``hule-viz serve --classroom``.
 
     python benchmarks/soak_classroom.py 3                # three students, a 20 s window
+    python benchmarks/soak_classroom.py 16 --watchers    # shared mode: 16 pages, one session
     python benchmarks/soak.py --classroom 3 --window 60
 
 The server runs as ``hule-viz serve --classroom --json`` in a child process on loopback (its
@@ -59,13 +60,17 @@ class Page(threading.Thread):
         self.origin = url.split("/projector")[0].rstrip("/")
         self.stop_event = threading.Event()
         self.frames = 0
-        self.trace_updates = 0
-        """Updates of one trace plot received (the first plot whose data the page got)."""
-        self._plot: str | None = None
+        self._plots: dict[str, int] = {}
+        """Data updates received per plot (uuid)."""
         self.error: str | None = None
 
+    @property
+    def trace_updates(self) -> int:
+        """Updates received of the most often updated plot (the trace plots, at trace_hz)."""
+        return max(self._plots.values(), default=0)
+
     def _count_traces(self, frame: bytes) -> None:
-        """Count the frame's data updates of the followed trace plot (Viser's wire format:
+        """Count the frame's data updates of each plot (Viser's wire format:
         sizes, then zstd-compressed msgpack of {"messages": [...]})."""
         import msgspec
         import zstandard
@@ -75,8 +80,8 @@ class Page(threading.Thread):
         for m in msgspec.msgpack.decode(inner).get("messages", ()):
             if m.get("type") != "GuiUpdateMessage" or "data" not in (m.get("updates") or {}):
                 continue
-            self._plot = self._plot or m.get("uuid")
-            self.trace_updates += m.get("uuid") == self._plot
+            uuid = str(m.get("uuid"))
+            self._plots[uuid] = self._plots.get(uuid, 0) + 1
 
     def run(self) -> None:
         import msgspec
@@ -237,13 +242,67 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
     return res
 
 
+def run_watchers(n: int, window: float = 20.0, settle: float = 10.0) -> dict[str, Any]:
+    """Shared mode: ``n`` page clients watch one live session (``hule-viz serve``, no
+    sandboxes) while an API client changes k_e every 2 s: the slowest page's trace updates and
+    frames per second, the loop's tick lateness p99, the server's CPU."""
+    port, api_port = free_port(), free_port()
+    cmd = ["hule-viz", "serve", "--json", "--port", str(port), "--api-port", str(api_port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    info = json.loads(proc.stdout.readline())
+    api, page = info["api_url"], info["url"]
+    pages = [Page(page, "") for _ in range(n)]
+    poll = Poller("PATCH", f"{api}/api/sessions/live/params", "", 2.0,
+                  lambda k: {"k_e": 1000.0 + 50.0 * (k % 4)})  # fmt: skip
+    _call("POST", f"{api}/api/sessions/live/commands", None, {"kind": "play"})
+    try:
+        for t in [*pages, poll]:
+            t.start()
+        time.sleep(settle)
+        f0, u0 = [p.frames for p in pages], [p.trace_updates for p in pages]
+        t0 = time.monotonic()
+        cores = _cores(proc.pid, window)
+        dt = time.monotonic() - t0
+        _, live = _call("GET", f"{api}/api/sessions/live")
+        return {
+            "watchers": n,
+            "traces_slowest_page_hz": min((p.trace_updates - u) / dt
+                                          for p, u in zip(pages, u0, strict=True)),
+            "frames_slowest_page_hz": min((p.frames - f) / dt
+                                          for p, f in zip(pages, f0, strict=True)),
+            "p99_ms": float((live or {}).get("lateness_p99_ms") or 0.0),
+            "cpu_cores": cores,
+            "errors": {"api": poll.errors, "pages": [p.error for p in pages if p.error]},
+        }  # fmt: skip
+    finally:
+        for t in [*pages, poll]:
+            t.stop_event.set()
+        proc.terminate()
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("students", type=int, help="students in the class (1-64)")
     ap.add_argument("--window", type=float, default=20.0, help="measurement [s]")
     ap.add_argument("--settle", type=float, default=10.0, help="wait after the joins [s]")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--watchers", action="store_true",
+                    help="shared mode instead: N pages watch one live session")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.watchers:
+        res = run_watchers(args.students, args.window, args.settle)
+        print(json.dumps(res) if args.json else
+              f"{res['watchers']} watchers of one session: slowest page "
+              f"{res['traces_slowest_page_hz']:.1f} trace updates/s, "
+              f"{res['frames_slowest_page_hz']:.0f} frames/s; tick lateness p99 "
+              f"{res['p99_ms']:.3f} ms; server CPU {res['cpu_cores']:.2f} cores; errors "
+              f"{json.dumps(res['errors'])}")  # fmt: skip
+        return 0
     res = run_classroom(args.students, args.window, args.settle)
     res["rss_growth_pct"] = 100.0 * (res["rss_end_mb"] / res["rss_joined_mb"] - 1.0)
     window_min = res["window_s"] / 60.0

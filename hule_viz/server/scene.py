@@ -25,6 +25,9 @@ __all__ = ["MujocoScene", "body_poses", "geom_mesh", "quat_from_z"]
 
 log = logging.getLogger(__name__)
 
+POSE_TOL = 1e-5
+"""A body moved when a position coordinate changed by more than this [m] (10 um) or a
+quaternion component by more than this (about 2e-5 rad): below it nothing is sent."""
 _SEG = 20  # segments around a circle
 _RINGS = 8  # latitude rings per hemisphere
 
@@ -276,6 +279,8 @@ class MujocoScene:
         self.body_names = [n.name for n in self._nodes]
         """Names of the posed bodies; their model indices are :attr:`body_ids`."""
         self.body_ids = np.array([n.bid for n in self._nodes], dtype=int)
+        self._sent: tuple[np.ndarray, np.ndarray] | None = None
+        """The poses last sent per drawn body (positions, quaternions)."""
         log.debug("scene: %d bodies, %d meshes", len(self._nodes), len(self.mesh_handles))
 
     def set_body_order(self, names: Sequence[str]) -> None:
@@ -288,6 +293,7 @@ class MujocoScene:
             node.handle.visible = bid >= 0
             node.bid = bid
         self.body_ids = np.array([n.bid for n in self._nodes], dtype=int)
+        self._sent = None  # pose every body again
 
     def tint_body(self, name: str, colour: tuple[int, int, int] | None) -> None:
         """Colour every mesh of body ``name`` with ``colour`` (RGB 0-255), or give them back
@@ -299,8 +305,29 @@ class MujocoScene:
                 handle.color = want
 
     def update(self, xpos: np.ndarray, xquat: np.ndarray) -> None:
-        """Pose every drawn body from positions (nbody, 3) [m] and quaternions (nbody, 4)."""
-        for node in self._nodes:
-            if node.bid >= 0:
-                node.handle.position = xpos[node.bid]
-                node.handle.wxyz = xquat[node.bid]
+        """Pose every drawn body from positions (nbody, 3) [m] and quaternions (nbody, 4).
+
+        Only the bodies that moved by more than :data:`POSE_TOL` since they were last sent
+        are sent (one vectorised comparison; a still body costs nothing on the wire or in
+        Viser's setters)."""
+        ids = self.body_ids
+        if ids.size == 0:
+            return
+        live = ids >= 0
+        pos = np.asarray(xpos, dtype=float)[np.where(live, ids, 0)]
+        quat = np.asarray(xquat, dtype=float)[np.where(live, ids, 0)]
+        sent = self._sent
+        if sent is None or sent[0].shape != pos.shape:
+            moved = live
+            sent = self._sent = (pos.copy(), quat.copy())
+        else:
+            moved = live & (
+                (np.abs(pos - sent[0]).max(axis=1) > POSE_TOL)
+                | (np.abs(quat - sent[1]).max(axis=1) > POSE_TOL)
+            )
+        for i in np.flatnonzero(moved):
+            handle = self._nodes[i].handle
+            handle.position = pos[i]
+            handle.wxyz = quat[i]
+        sent[0][moved] = pos[moved]
+        sent[1][moved] = quat[moved]

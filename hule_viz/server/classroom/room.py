@@ -27,6 +27,14 @@ __all__ = ["COOKIES", "Classroom", "Sandboxes"]
 
 log = logging.getLogger(__name__)
 
+STUDENT_RATES: dict[str, Any] = {
+    "scene_hz": 30.0, "trace_hz": 25.0, "subsystems_hz": 5.0, "sync_hz": 6.0, "status_hz": 2.0,
+    "trace_points": 300,
+}  # fmt: skip
+"""A student's page's update rates [Hz] and plot points: what a class of many pages on one
+machine can stream (the shared page's defaults: scene 45, traces 40, subsystems 15 Hz, 500
+points; docs/classroom.md, "How many students a machine holds")."""
+
 COOKIES: dict[Role, str] = {
     Role.TEACHER: "hule_teacher",
     Role.STUDENT: "hule_student",
@@ -217,7 +225,8 @@ class Classroom:
             label=f"**{principal.name}**: you drive your own sandbox **{sid}**; the teacher "
             "sees it on the dashboard.",
             viewer_kw={"zwidth_workers": self.quotas.workers,
-                       "allowance": Allowance(self.use, principal.key, self.quotas.jobs)},
+                       "allowance": Allowance(self.use, principal.key, self.quotas.jobs),
+                       **STUDENT_RATES},
             locked=lambda: self.is_locked(principal.sid),
             on_command=lambda cmd: self._page_command(principal, cmd),
         )
