@@ -33,7 +33,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.realtime import free_port  # noqa: E402
+from benchmarks.realtime import bare_baseline, free_port, stats_ms  # noqa: E402
 
 __all__ = ["run_classroom"]
 
@@ -135,6 +135,15 @@ class Poller(threading.Thread):
             i += 1
 
 
+def _stop(proc: subprocess.Popen[str]) -> None:
+    """Stop the server: SIGTERM, then SIGKILL after 60 s."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
 def _cpu_s(pid: int) -> float:
     import psutil
 
@@ -234,11 +243,7 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
     finally:
         for t in [*pages, *polls]:
             t.stop_event.set()
-        proc.terminate()
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _stop(proc)
     return res
 
 
@@ -278,11 +283,7 @@ def run_watchers(n: int, window: float = 20.0, settle: float = 10.0) -> dict[str
     finally:
         for t in [*pages, poll]:
             t.stop_event.set()
-        proc.terminate()
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _stop(proc)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -294,17 +295,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--watchers", action="store_true",
                     help="shared mode instead: N pages watch one live session")  # fmt: skip
     args = ap.parse_args(argv)
+    late, prio = bare_baseline(5.0)  # this machine's floor: a bare 1 kHz sleep loop
+    floor = f"bare 1 kHz loop floor p99 {stats_ms(late)['p99']:.3f} ms ({prio})"
     if args.watchers:
         res = run_watchers(args.students, args.window, args.settle)
+        res["floor_p99_ms"] = stats_ms(late)["p99"]
         print(json.dumps(res) if args.json else
               f"{res['watchers']} watchers of one session: slowest page "
               f"{res['traces_slowest_page_hz']:.1f} trace updates/s, "
               f"{res['frames_slowest_page_hz']:.0f} frames/s; tick lateness p99 "
               f"{res['p99_ms']:.3f} ms; server CPU {res['cpu_cores']:.2f} cores; errors "
-              f"{json.dumps(res['errors'])}")  # fmt: skip
+              f"{json.dumps(res['errors'])}; {floor}")  # fmt: skip
         return 0
     res = run_classroom(args.students, args.window, args.settle)
     res["rss_growth_pct"] = 100.0 * (res["rss_end_mb"] / res["rss_joined_mb"] - 1.0)
+    res["floor_p99_ms"] = stats_ms(late)["p99"]
     window_min = res["window_s"] / 60.0
     if args.json:
         print(json.dumps(res))
@@ -322,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{res['rss_end_mb']:.0f} MB at the end ({res['rss_growth_pct']:+.1f} % over the "
           f"{window_min:.1f} min window)")  # fmt: skip
     print("errors:", json.dumps(res["errors"]))
+    print(floor)
     return 0
 
 

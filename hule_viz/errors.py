@@ -16,8 +16,8 @@ class HuleVizError(Exception):
     """Base class of the errors hule_viz raises on purpose (bad input, bad files, refusals)."""
 
 
-class ParamError(HuleVizError, ValueError):
-    """A parameter value is invalid; ``name`` is the parameter, the message gives the range."""
+class _Named(HuleVizError):
+    """An error about one named thing: ``name``, and ``message`` saying what is wrong."""
 
     def __init__(self, name: str, message: str) -> None:
         super().__init__(f"{name}: {message}")
@@ -26,17 +26,14 @@ class ParamError(HuleVizError, ValueError):
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         # picklable across the live loop's process boundary
-        return (ParamError, (self.name, self.message))
+        return (type(self), (self.name, self.message))
 
 
-class Unsupported(HuleVizError):
+class ParamError(_Named, ValueError):
+    """A parameter value is invalid; ``name`` is the parameter, the message gives the range."""
+
+
+class Unsupported(_Named):
     """A valid request this kind of session cannot carry out (a headless session has no wall
-    clock to scale and no device port); ``name`` is what it cannot do."""
-
-    def __init__(self, name: str, message: str) -> None:
-        super().__init__(f"{name}: {message}")
-        self.name = name
-        self.message = message
-
-    def __reduce__(self) -> tuple[type, tuple[str, str]]:
-        return (Unsupported, (self.name, self.message))
+    clock to scale and no device port, a port without a device cannot re-arm it); ``name`` is
+    what it cannot do."""

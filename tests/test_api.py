@@ -776,3 +776,31 @@ def test_fuzz_the_openapi_schema(app: FastAPI, client: TestClient, sid: str) -> 
     print(f"\nschema fuzz: {sum(tried.values())} requests\n{report}")
     assert not failures, failures[:5]
     assert sum(tried.values()) > 10 * FUZZ_EXAMPLES
+
+
+def test_a_zwidth_job_takes_the_energy_and_resolutions_and_shows_bands(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A real sweep on the paddle: judged on the measured energy, coarse (10 %) then fine (5 %):
+    its partial results carry each value's band, its result echoes the settings."""
+    monkeypatch.setenv("HULE_VIZ_CACHE", str(tmp_path / "cache"))  # no result to reuse
+    client = TestClient(create_app(recordings_dir=tmp_path), base_url="http://127.0.0.1")
+    body = {"element": "damping", "values": [0.0, 1.0], "model": "paddle", "t_f": 2.0,
+            "energy": "measured", "resolution": 0.05, "coarse": 0.1}  # fmt: skip
+    r = client.post("/api/zwidth", json=body)
+    assert r.status_code == 202, r.text
+    jid = r.json()["job"]
+    resolutions: set[float] = set()
+    deadline = time.monotonic() + 300
+    while (info := client.get(f"/api/jobs/{jid}").json())["status"] in ("queued", "running"):
+        for band in (info.get("result") or {}).get("bands", []):
+            resolutions.add(float(band["resolution"]))
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    assert info["status"] == "done", info
+    settings = info["result"]["settings"]
+    assert settings["energy"] == "measured" and settings["rel_tol"] == 0.05
+    assert settings["coarse"] == 0.1
+    assert resolutions == {0.1, 0.05}, resolutions  # the coarse pass, then the fine one
+    bad = client.post("/api/zwidth", json={**body, "energy": "kinetic"})
+    assert bad.status_code == 422 and bad.json()["message"].startswith("energy")

@@ -7,13 +7,14 @@ finished so far.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Annotated, Any, cast
 
 from fastapi import APIRouter, Request
 from fastapi import Path as PathParam
 
-from hule_viz.analysis.zwidth import settings_for_session
+from hule_viz.analysis.zwidth import ZwidthSettings, settings_for_session
 from hule_viz.jsonable import to_json
 from hule_viz.server.api.context import ApiContext, Ctx
 from hule_viz.server.api.errors import not_found
@@ -50,13 +51,16 @@ async def _sweep_settings(ctx: ApiContext, body: ZwidthBase) -> dict[str, Any]:
     given = body.model_dump(exclude_unset=True)
     own: dict[str, Any] = {k: given[k] for k in ("model", "t_f", "controller") if k in given}
     extra = {k: given[k] for k in ZW_SESSION_PARAMS if k in given}
+    coarse = body.coarse if body.coarse > body.resolution else 0.0
+    search = ZwidthSettings(energy=body.energy, rel_tol=body.resolution, coarse=coarse)
     if body.session is None and not extra:
         out: dict[str, Any] = {"model": body.model, "t_f": body.t_f, "controller": "", **own}
         if out["model"] == "paddle":
             out["controller"] = ""  # the paddle renders the wall directly (its own controller)
-        return out
+        trial = {k: out[k] for k in ("model", "t_f", "controller")}
+        return {**out, "settings": dataclasses.replace(search, **trial)}
     base = ctx.base if body.session is None else await ctx.sessions.get(body.session).config()
-    s = settings_for_session(session_config({**extra, **own}, base))
+    s = settings_for_session(session_config({**extra, **own}, base), search)
     return {"model": s.model, "t_f": s.t_f, "controller": s.controller, "settings": s}
 
 
@@ -73,14 +77,24 @@ async def start_zwidth(ctx: Ctx, req: Request, request: ZwidthRequest) -> dict[s
 
     def work(progress: JobProgress) -> dict[str, Any]:
         points: list[dict[str, Any]] = []
+        bands: dict[float, dict[str, Any]] = {}
         lock = threading.Lock()
+
+        def publish() -> None:
+            partial = {"element": body.element, **shown, "points": list(points),
+                       "bands": [bands[v] for v in sorted(bands)], "partial": True}  # fmt: skip
+            progress.publish(dict(to_json(partial)))
 
         def on_point(value: float, k_max: Any, k_max_stable: Any) -> None:
             with lock:
                 points.append({"value": value, "k_max": k_max, "k_max_stable": k_max_stable})
                 points.sort(key=lambda p: float(p["value"]))
-                partial = {"element": body.element, **shown, "points": list(points)}
-            progress.publish(dict(to_json({**partial, "partial": True})))
+                publish()
+
+        def on_band(band: dict[str, Any]) -> None:  # each value after each pass
+            with lock:
+                bands[float(band["value"])] = dict(band)
+                publish()
 
         result = sweep(
             element=body.element,
@@ -88,6 +102,7 @@ async def start_zwidth(ctx: Ctx, req: Request, request: ZwidthRequest) -> dict[s
             workers=body.workers,
             progress=progress,
             on_point=on_point,
+            on_band=on_band,
             cancel=progress.cancelled,
             **settings,
         )

@@ -231,6 +231,22 @@ class ZwidthBase(BaseModel):
         "gamma, plant, ...); fields given here override them",
     )
     workers: Int = Field(1, ge=1, le=max(1, min(64, os.cpu_count() or 1)), description="processes")
+    energy: Literal["port", "measured"] = Field(
+        "port",
+        description="the energy the passivity verdict judges (eq. 27): port (E_c, the true "
+        "handle motion) or measured (E_meas, the encoders' penetration and the commanded force)",
+    )
+    resolution: float = Field(
+        0.02, ge=0.001, le=0.5, description="each k_max's bracket: hi / lo - 1 <= resolution"
+    )
+    coarse: float = Field(
+        0.0,
+        ge=0.0,
+        le=0.5,
+        description="coarse to fine: every value first to this resolution, then each refined "
+        "to resolution (0, or not above resolution: straight to resolution); the job's partial "
+        "result shows each value's band after each pass",
+    )
 
     @field_validator("values")
     @classmethod
