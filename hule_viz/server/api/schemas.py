@@ -32,9 +32,6 @@ ID_RE = re.compile(ID_PATTERN)
 
 _UNSET: Any = None  # a field left out of a body (an explicit null is refused)
 
-LIVE_PARAMS: tuple[str, ...] = live_params()
-"""The parameters a running session takes in PATCH .../params (the table's live ones)."""
-
 CREATE_PARAMS: tuple[str, ...] = tuple(
     n for n, spec in TABLE.items() if spec.path and spec.effect != "command"
 )
@@ -43,9 +40,9 @@ CREATE_PARAMS: tuple[str, ...] = tuple(
 ParamsPatch = body_model(
     "ParamsPatch",
     "Any subset of the live parameters; fields left out are unchanged (null is refused).",
-    LIVE_PARAMS,
+    live_params(),
 )
-Params = response_model("Params", "The live parameters of a session.", LIVE_PARAMS)
+Params = response_model("Params", "The live parameters of a session.", live_params())
 SessionCreate = body_model(
     "SessionCreate",
     "A headless session: any configuration parameters (left out: the defaults), including "
