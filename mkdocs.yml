@@ -49,6 +49,7 @@ nav:
   - Baselines: baselines.md
   - Table I: table1.md
   - The page: page.md
+  - A classroom: classroom.md
   - Lessons: lessons.md
   - Recordings: recording.md
   - Performance: performance.md
