@@ -181,8 +181,9 @@ def test_a_headless_session_refuses_a_time_scale() -> None:
     """time_scale scales a wall clock: only the live runtime has one (nothing echoed and
     ignored)."""
     from hule_viz.commands import parse_command
+    from hule_viz.errors import Unsupported
 
     s = Session(SessionConfig())
-    with pytest.raises(ParamError) as exc:
+    with pytest.raises(Unsupported) as exc:
         s.apply(parse_command("set_options", {"time_scale": 0.5}))
     assert exc.value.name == "time_scale"

@@ -139,6 +139,9 @@ def _loc_text(loc: Any) -> str:
 def _line(error: dict[str, Any]) -> str:
     """``"name: what pydantic says"``, with the table's unit and range for a table parameter."""
     where = _loc_text(error.get("loc", ()))
+    if str(error.get("type", "")).startswith("union_tag_"):  # the discriminator: kind, action
+        tag = str((error.get("ctx") or {}).get("discriminator", "kind")).strip("'")
+        where = tag if where == "body" else f"{where}.{tag}"
     text = f"{where}: {error.get('msg', 'invalid')}"
     name = where.removeprefix("payload.")
     spec = TABLE.get(name.split("[", 1)[0])

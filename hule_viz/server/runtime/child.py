@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from hule_viz.errors import ParamError, Unsupported
+from hule_viz.errors import HuleVizError, ParamError, Unsupported
 from hule_viz.server.runtime.loop import RuntimeLoop
 from hule_viz.server.runtime.sched import SWITCH_INTERVAL
 from hule_viz.session import Snapshot
@@ -35,17 +35,21 @@ def exc_to_wire(exc: BaseException) -> tuple[str, str, str]:
     """An exception as plain data (any exception, picklable or not)."""
     if isinstance(exc, (ParamError, Unsupported)):
         return (type(exc).__name__, exc.name, exc.message)
+    if isinstance(exc, HuleVizError):  # another refusal of the tool's own (a device's link)
+        return ("HuleVizError", type(exc).__name__, str(exc))
     return (type(exc).__name__, "", str(exc))
 
 
 def exc_from_wire(wire: tuple[str, str, str]) -> Exception:
-    """The exception :func:`exc_to_wire` describes (ParamError and Unsupported kept, others
-    RuntimeError)."""
+    """The exception :func:`exc_to_wire` describes (ParamError and Unsupported kept, the
+    tool's other errors as HuleVizError, the rest RuntimeError)."""
     kind, name, message = wire
     if kind == "ParamError":
         return ParamError(name, message)
     if kind == "Unsupported":
         return Unsupported(name, message)
+    if kind == "HuleVizError":
+        return HuleVizError(message)
     return RuntimeError(f"{kind}: {message}")
 
 
