@@ -52,6 +52,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.realtime import bare_baseline, free_port, stats_ms  # noqa: E402
+from benchmarks.soak_classroom import first_message  # noqa: E402
 from hule_viz.server.memlog import MemLog, start_tracing  # noqa: E402
 from tests._chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
@@ -373,21 +374,13 @@ class WsClient(threading.Thread):
         self.bytes = 0
 
     def run(self) -> None:
-        import msgspec
         import viser
-        from viser import _messages
         from websockets.exceptions import ConnectionClosed
         from websockets.sync.client import connect
 
-        # Viser counts a page as connected once its first camera message arrives
-        camera = _messages.ViewerCameraMessage(
-            wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.78, -0.72, 0.02), fov=1.0, near=0.01,
-            far=100.0, image_height=800, image_width=1280, look_at=(0.16, 0.02, -0.27),
-            up_direction=(0.0, 0.0, 1.0),
-        )  # fmt: skip
         with connect(self.url, subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
                      origin=self.url.replace("ws://", "http://"), max_size=None) as ws:  # type: ignore[arg-type]  # fmt: skip
-            ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
+            ws.send(first_message())
             while not self.stop_event.is_set():
                 try:
                     msg = ws.recv(timeout=0.5)

@@ -51,6 +51,19 @@ def _call(method: str, url: str, token: str | None = None, body: Any = None) -> 
         return e.code, None
 
 
+def first_message() -> bytes:
+    """A page's first camera message, encoded (Viser counts a page as connected once it came)."""
+    import msgspec
+    from viser import _messages
+
+    camera = _messages.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.78, -0.72, 0.02), fov=1.0, near=0.01,
+        far=100.0, image_height=800, image_width=1280, look_at=(0.16, 0.02, -0.27),
+        up_direction=(0.0, 0.0, 1.0),
+    )  # fmt: skip
+    return bytes(msgspec.msgpack.encode(camera.as_serializable_dict()))
+
+
 class Page(threading.Thread):
     """A page client: connects like Viser's page with a cookie and reads every frame."""
 
@@ -84,22 +97,15 @@ class Page(threading.Thread):
             self._plots[uuid] = self._plots.get(uuid, 0) + 1
 
     def run(self) -> None:
-        import msgspec
         import viser
-        from viser import _messages
         from websockets.exceptions import ConnectionClosed
         from websockets.sync.client import connect
 
-        camera = _messages.ViewerCameraMessage(
-            wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.78, -0.72, 0.02), fov=1.0, near=0.01,
-            far=100.0, image_height=800, image_width=1280, look_at=(0.16, 0.02, -0.27),
-            up_direction=(0.0, 0.0, 1.0),
-        )  # fmt: skip
         try:
             with connect(self.url, subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
                          origin=self.origin, additional_headers={"Cookie": self.cookie},  # type: ignore[arg-type]
                          max_size=None) as ws:  # fmt: skip
-                ws.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
+                ws.send(first_message())
                 while not self.stop_event.is_set():
                     try:
                         frame = ws.recv(timeout=0.5)

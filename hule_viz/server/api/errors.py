@@ -36,6 +36,7 @@ from hule_viz.jsonable import to_json
 from hule_viz.params import TABLE
 from hule_viz.plant_config import plant_fields
 from hule_viz.recording import RecordingError
+from hule_viz.server.api.fields import plant_range_text
 from hule_viz.server.classroom.refusal import Refusal
 from hule_viz.server.jobs import PoolFullError, SessionBusyError
 from hule_viz.server.runtime import RuntimeStoppedError
@@ -155,9 +156,7 @@ def _line(error: dict[str, Any]) -> str:
         if meta is None:
             text += f"; valid plant fields: {', '.join(fields)}"
         elif meta["range"] is not None:
-            lo, hi = meta["range"]
-            unit = f" {meta['unit']}" if meta["unit"] not in ("", "-") else ""
-            text += f" (range {'(' if meta.get('lo_open') else '['}{lo:g}, {hi:g}]{unit})"
+            text += f" (range {plant_range_text(meta)})"
     return text
 
 

@@ -11,6 +11,7 @@ it accepts and refuse the obvious (wrong types, NaN, out of range) with the fiel
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from typing import Annotated, Any, Literal
 
@@ -20,7 +21,8 @@ from hule_viz.params import TABLE, ParamSpec
 from hule_viz.plant_config import plant_fields
 
 __all__ = [
-    "BODY", "Int", "body_model", "int_in", "plant_set_model", "response_model", "spec_field",
+    "BODY", "Int", "body_model", "int_in", "plant_range_text", "plant_set_model",
+    "response_model", "spec_field",
 ]  # fmt: skip
 
 BODY = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -79,28 +81,32 @@ def _plant_field_type(name: str, meta: dict[str, Any]) -> Any:
     return Annotated[float, low, Field(le=hi)]
 
 
-_PLANT_SET: list[type[BaseModel]] = []
-
-
+@functools.cache
 def plant_set_model() -> type[BaseModel]:
     """The body of ``plant_set``: any of the plant's fields, each with its type and range
-    (:func:`hule_viz.plant_config.plant_fields`), no other key."""
-    if not _PLANT_SET:
-        fields = {
-            name: (_plant_field_type(name, meta), Field(None, description=_field_doc(meta)))
-            for name, meta in plant_fields().items()
-        }
-        doc = "Plant field overrides on top of the profile (GET /api/plant lists the fields)."
-        _PLANT_SET.append(create_model("PlantSet", __config__=BODY, __doc__=doc, **fields))
-    return _PLANT_SET[0]
+    (:func:`hule_viz.plant_config.plant_fields`), no other key (built once)."""
+    fields = {
+        name: (_plant_field_type(name, meta), Field(None, description=_field_doc(meta)))
+        for name, meta in plant_fields().items()
+    }
+    doc = "Plant field overrides on top of the profile (GET /api/plant lists the fields)."
+    model: type[BaseModel] = create_model("PlantSet", __config__=BODY, __doc__=doc, **fields)
+    return model
+
+
+def plant_range_text(meta: dict[str, Any]) -> str:
+    """``[lo, hi] unit`` (``(lo`` for an open bound) of a :func:`plant_fields` entry; "" for a
+    field without a range."""
+    if meta["range"] is None:
+        return ""
+    lo, hi = meta["range"]
+    unit = f" {meta['unit']}" if meta["unit"] not in ("", "-") else ""
+    return f"{'(' if meta.get('lo_open') else '['}{lo:g}, {hi:g}]{unit}"
 
 
 def _field_doc(meta: dict[str, Any]) -> str:
-    unit = f" [{meta['unit']}]" if meta["unit"] not in ("", "-") else ""
-    if meta["range"] is None:
-        return f"{meta['doc']}{unit}"
-    lo, hi = meta["range"]
-    return f"{meta['doc']}{unit}, range {'(' if meta.get('lo_open') else '['}{lo:g}, {hi:g}]"
+    rng = plant_range_text(meta)
+    return f"{meta['doc']}, range {rng}" if rng else str(meta["doc"])
 
 
 def _description(spec: ParamSpec) -> str:

@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import Request
 
 from hule_viz.server.api.context import ApiContext, principal_of
+from hule_viz.server.classroom.quotas import Allowance
 from hule_viz.server.classroom.refusal import Refusal
 from hule_viz.server.classroom.roles import Principal, Role
 
@@ -107,16 +108,9 @@ def zwidth_allowed(request: Request, ctx: ApiContext, session: str | None, worke
     if workers > room.quotas.workers:
         raise Refusal(403, f"workers: a student's sweep runs on {room.quotas.workers} worker "
                       f"(asked {workers})")  # fmt: skip
-    active = []
-    for jid in room.use.of("jobs", p.key):
-        try:
-            if ctx.jobs.get(jid).active:
-                active.append(jid)
-        except KeyError:
-            continue
-    if len(active) >= room.quotas.jobs:
-        raise Refusal(409, f"job: a student runs {room.quotas.jobs} sweep at a time; {active[0]} "
-                      f"is still running (POST /api/jobs/{active[0]}/cancel stops it)")  # fmt: skip
+    refusal = Allowance(room.use, p.key, room.quotas.jobs).job_refusal(ctx.jobs)
+    if refusal is not None:  # the same rule as the student's page
+        raise Refusal(409, f"job: {refusal} (POST /api/jobs/ID/cancel stops it)")
 
 
 def job_started(request: Request, ctx: ApiContext, jid: str) -> None:
