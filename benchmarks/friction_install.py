@@ -33,7 +33,7 @@ from hule_viz.sim import friction
 Session(SessionConfig())
 t0 = time.perf_counter()
 friction.install()
-print(1e3 * (time.perf_counter() - t0), getattr(friction._callback, "cache_hits", -1))
+print(1e3 * (time.perf_counter() - t0), getattr(friction.callback(), "cache_hits", -1))
 """
 
 

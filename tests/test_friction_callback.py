@@ -23,7 +23,7 @@ p = Plant(load_model("paddle"), PlantConfig(counts_per_rev=0, f_coulomb=0.0005))
 for _ in range(50):
     p.sample()
     p.advance(np.array([0.3]))
-print(getattr(friction._callback, "cache_hits", -1))
+print(getattr(friction.callback(), "cache_hits", -1))
 print(repr(float(p.d.userdata[-1])), repr(float(p.d.qvel[0])))
 """
 

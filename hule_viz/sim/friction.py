@@ -26,10 +26,11 @@ State and parameters live in ``mjData.userdata`` (:data:`HEAD` + 7 n values): a 
 n, the time of the last update, nv, then per dof (address, sigma0, sigma1, f_c, f_s, v_s), then
 the n deflections z. A copy of the data (a trial's branch, a lockstep state) carries z along;
 ``mj_resetData`` clears it all, so the plant writes the parameters again after each reset
-(:func:`write`). The callback is process-wide (MuJoCo has one ``mjcb_passive``) and acts only
-on data that carries the magic number; it reads the ``mjData`` fields through their offsets in
-the C struct, found once per process by :func:`_offsets`; the offsets belong to the MuJoCo
-library loaded, so the compiled callback is cached on disk per MuJoCo build
+(:func:`write`). The callback is process-wide (MuJoCo has one ``mjcb_passive``): it acts only
+on data that carries the magic number and hands every other data to the C callback that was
+set before it (:func:`install`). It reads the ``mjData`` fields at the offsets that MuJoCo's
+own declarations give (:mod:`hule_viz.sim.mjlayout`); they belong to the MuJoCo library
+loaded, so the compiled callback is cached on disk per MuJoCo build
 (:mod:`hule_viz.sim.friction_cfunc`). Without numba (or with its JIT disabled) the same
 update runs as a Python callback: correct, only slow.
 """
@@ -46,8 +47,12 @@ import mujoco
 import numpy as np
 
 from hule_viz._jit import AVAILABLE, njit
+from hule_viz.errors import HuleVizError
+from hule_viz.sim.mjlayout import offsets
 
-__all__ = ["HEAD", "bristle_gains", "install", "size", "write"]
+__all__ = [
+    "HEAD", "CallbackError", "bristle_gains", "callback", "install", "ran_since", "size", "write",
+]  # fmt: skip
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +66,15 @@ _PARAMS = 6
 """Parameters per dof: address, sigma0 [N m/rad], sigma1 [N m s/rad], f_c, f_s [N m], v_s."""
 
 _lock = threading.Lock()
-_callback: Any = None  # kept alive: MuJoCo holds only its address
+_callbacks: dict[int | None, Any] = {}
+"""The callbacks built, by the address of the one each chains (kept alive: MuJoCo holds only
+their addresses)."""
+_installed: int | None = None
+"""The address of the callback :func:`install` last set."""
+
+
+class CallbackError(HuleVizError, RuntimeError):
+    """The ``mjcb_passive`` set before the friction's cannot be chained."""
 
 
 def size(n: int) -> int:
@@ -131,46 +144,6 @@ def lugre_update(ud, qvel, qfrc, t):  # type: ignore[no-untyped-def]
         qfrc[a] -= s0 * z + s1 * fade * zdot
 
 
-def _offsets() -> dict[str, int]:
-    """Byte offsets in the ``mjData`` struct of ``qvel``, ``qfrc_passive``, ``userdata`` (the
-    pointers) and ``time``, read off a probe data. A zero-length array shares its address with
-    the array after it, so the last pointer field holding an array's address is that array's."""
-    xml = (
-        "<mujoco><size nuserdata='3'/><worldbody><body><joint type='slide'/>"
-        "<geom size='.1' mass='1'/></body></worldbody></mujoco>"
-    )
-    m = mujoco.MjModel.from_xml_string(xml)
-    d = mujoco.MjData(m)
-    d.time = 1234.5678125
-    want = {
-        "qvel": d.qvel.ctypes.data,
-        "qfrc_passive": d.qfrc_passive.ctypes.data,
-        "userdata": d.userdata.ctypes.data,
-    }
-    t_bits = int(np.array([d.time]).view(np.int64)[0])
-    found: dict[str, int] = {}
-    base = int(d._address)
-    off = 0
-    while off < 1 << 20 and not (len(found) == 4 and off > max(found.values()) + 512):
-        v = ctypes.c_int64.from_address(base + off).value
-        for k, a in want.items():
-            if v == a:
-                found[k] = off
-        if v == t_bits and "time" not in found:
-            found["time"] = off
-        off += 8
-    if len(found) != 4:
-        raise RuntimeError(f"cannot locate the mjData fields the friction callback reads: {found}")
-    d2 = mujoco.MjData(m)  # the same offsets must read another data's arrays
-    for k in want:
-        if (
-            ctypes.c_int64.from_address(int(d2._address) + found[k]).value
-            != getattr(d2, k).ctypes.data
-        ):
-            raise RuntimeError(f"mjData.{k} is not at offset {found[k]}")
-    return found
-
-
 def _jit_enabled() -> bool:
     if not AVAILABLE:
         return False
@@ -179,27 +152,51 @@ def _jit_enabled() -> bool:
     return not config.DISABLE_JIT
 
 
-def _cached_or_compiled(off: dict[str, int]) -> Any:
-    """The compiled callback (numba ``cfunc``) reading the data at offsets ``off``: from the
-    disk cache (:mod:`hule_viz.sim.friction_cfunc`), else compiled in memory from the same
-    source."""
+def _c_address(cb: Any) -> int | None:
+    """The C address of an ``mjcb_passive`` value (None: no callback).
+
+    Raises:
+        CallbackError: the callback is a Python callable, which compiled code cannot call.
+    """
+    if cb is None:
+        return None
+    try:
+        return ctypes.cast(cb, ctypes.c_void_p).value
+    except (TypeError, ctypes.ArgumentError):
+        raise CallbackError(
+            f"mjcb_passive holds a Python callable ({cb!r}); the able device's friction runs "
+            "in MuJoCo's step and calls the callback set before it only if it is a C function "
+            "(a ctypes.CFUNCTYPE object or a numba cfunc's .ctypes)"
+        ) from None
+
+
+def _build(off: dict[str, int], chain: int | None) -> Any:
+    """The callback for the mjData offsets ``off`` calling the C callback at ``chain`` (if
+    any) for every other data: compiled (from the disk cache when nothing is chained) or,
+    without numba, interpreted."""
+    if not _jit_enabled():
+        return _interpreted(off, chain)
     from hule_viz.sim import friction_cfunc
 
-    fn = friction_cfunc.load(off)
-    return fn if fn is not None else friction_cfunc.in_memory(off)
+    fn = friction_cfunc.load(off) if chain is None else None
+    return fn if fn is not None else friction_cfunc.in_memory(off, chain)
 
 
-def _interpreted(off: dict[str, int]) -> Any:
+def _interpreted(off: dict[str, int], chain: int | None) -> Any:
     """The same callback in Python (no numba): the same numbers, interpreted."""
     dbl = ctypes.POINTER(ctypes.c_double)
+    sig = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+    other = sig(chain) if chain is not None else None
 
     def view(addr: int, k: int) -> np.ndarray:
         return np.ctypeslib.as_array(ctypes.cast(addr, dbl), shape=(k,))
 
-    @ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
-    def passive(_m: int, d: int) -> None:
+    @sig
+    def passive(m: int, d: int) -> None:
         ud_addr = ctypes.c_int64.from_address(d + off["userdata"]).value
         if ud_addr == 0 or ctypes.c_int64.from_address(ud_addr).value != MAGIC:
+            if other is not None:
+                other(m, d)
             return
         head = view(ud_addr, HEAD)
         n, nv = int(head[1]), int(head[3])
@@ -212,19 +209,46 @@ def _interpreted(off: dict[str, int]) -> Any:
 
 
 def install() -> None:
-    """Install the friction callback as MuJoCo's ``mjcb_passive`` (once per process).
+    """Make MuJoCo's ``mjcb_passive`` the friction callback, chaining the one set before.
+
+    MuJoCo has one passive-force callback per process. The friction callback acts on data
+    that carries its magic number (:func:`write`) and calls the C callback that was set before
+    it (a user's own) for every other data, so a user's callback keeps working for the user's
+    models. Called by every plant with friction at construction and reset: if another
+    callback has replaced this one since, it is chained in turn.
 
     Raises:
-        RuntimeError: another ``mjcb_passive`` is installed (MuJoCo has one per process).
+        CallbackError: the callback set before is a Python callable.
+        LayoutError: the ``mjData`` layout of the loaded MuJoCo cannot be derived
+            (:mod:`hule_viz.sim.mjlayout`).
     """
-    global _callback
+    global _installed
     with _lock:
-        if _callback is not None and mujoco.get_mjcb_passive() is not None:
+        here = _c_address(mujoco.get_mjcb_passive())
+        if here is not None and here == _installed:
             return
-        if _callback is None:
-            if mujoco.get_mjcb_passive() is not None:
-                raise RuntimeError("another mjcb_passive is installed; the friction needs it")
-            off = _offsets()
-            _callback = (_cached_or_compiled if _jit_enabled() else _interpreted)(off)
-            log.debug("friction callback installed (mjData offsets %s)", off)
-        mujoco.set_mjcb_passive(_callback.ctypes if hasattr(_callback, "ctypes") else _callback)
+        cb = _callbacks.get(here)
+        if cb is None:
+            cb = _callbacks[here] = _build(offsets(), here)
+            log.debug("friction callback built (chained: %s)", here is not None)
+        mujoco.set_mjcb_passive(_pointer(cb))
+        _installed = _c_address(mujoco.get_mjcb_passive())
+
+
+def callback() -> Any:
+    """The friction callback that MuJoCo's ``mjcb_passive`` holds (a numba ``CFunc``, or a
+    ctypes function without numba), or None if it is not installed or was replaced since."""
+    here = _c_address(mujoco.get_mjcb_passive())
+    if here is None or here != _installed:
+        return None
+    return next(cb for cb in _callbacks.values() if _c_address(_pointer(cb)) == here)
+
+
+def _pointer(cb: Any) -> Any:
+    return cb.ctypes if hasattr(cb, "ctypes") else cb
+
+
+def ran_since(d: mujoco.MjData, t: float) -> bool:
+    """Whether the friction callback has updated ``d`` at a time >= ``t`` [s] (after a step
+    from ``t``: False if another callback had replaced it)."""
+    return bool(d.userdata[2] >= t)

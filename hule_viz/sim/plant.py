@@ -130,8 +130,6 @@ class Plant:
         )
         self._f_c = np.ascontiguousarray(dev.f_coulomb, dtype=float)
         self._fric = np.flatnonzero(dev.f_stiction > 0.0)  # joints with (LuGre) friction
-        if self._fric.size:
-            friction.install()
         self._comp = cfg.friction_comp > 0.0
         self._comp_c = cfg.friction_comp * self._f_c
         self._comp_b = cfg.friction_comp * np.asarray(dev.viscous, dtype=float)
@@ -210,6 +208,7 @@ class Plant:
         """The LuGre parameters into the data, every bristle at rest (after a reset)."""
         if not self._fric.size:
             return
+        friction.install()  # again: a callback set since is chained
         dev, k = self.device, self._fric
         friction.write(self.d, dev.motor_vadr[k], dev.sigma0[k], dev.sigma1[k],
                        dev.f_coulomb[k], dev.f_stiction[k], self.cfg.v_stribeck)  # fmt: skip
@@ -347,7 +346,8 @@ class Plant:
 
         Raises:
             ValueError: ``tau`` is not of shape (n,).
-            Divergence: a non-finite torque, a NaN/Inf state, a new MuJoCo warning, or a joint
+            Divergence: a non-finite torque, a NaN/Inf state, a new MuJoCo warning, a friction
+                callback that did not run (replaced during the session), or a joint
                 speed past v_max.
         """
         tau = np.asarray(tau, dtype=float)
@@ -364,7 +364,13 @@ class Plant:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
         self._guard_limits()
+        t0 = self.d.time
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
+        if self._fric.size and not friction.ran_since(self.d, t0):
+            raise Divergence(
+                f"the friction did not run at t = {t0:.4f} s: MuJoCo's mjcb_passive was "
+                "replaced during the session (Reset chains the new callback)"
+            )
         if self._accel:  # _acc holds the handle at t - h (see below) until the kernel's update
             self._acc[:] = self._site_xpos[self._ee_site]
         # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them
