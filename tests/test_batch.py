@@ -15,7 +15,6 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from hule_viz.analysis.zwidth import ZwidthSettings
@@ -27,10 +26,7 @@ from hule_viz.analysis.zwidth.trial import (
     share_robot,
 )
 from hule_viz.batch import run_sessions, unsupported_reason
-from hule_viz.batch.kinematics import chain_of, frame_kinematics
 from hule_viz.config import SessionConfig
-from hule_viz.control import Kinematics
-from hule_viz.model import load_model
 from hule_viz.plant_config import make_plant_config
 from hule_viz.session import Session
 from hule_viz.verdicts import judge
@@ -104,29 +100,6 @@ def grid_runs(request, serial_runs) -> tuple[list[Session], list[Session], list]
     batched = [_branch(base, g) for g in GRID]
     outcomes = run_sessions(batched, threads=2, mode=request.param)
     return serial_runs, batched, outcomes
-
-
-def test_frame_kinematics_is_pinocchio_to_the_bit() -> None:
-    robot = load_model("hule7")
-    kin = Kinematics(robot.pin_nominal, robot.ee_frame)
-    ch = chain_of(robot.pin_nominal, robot.ee_frame)
-    rng = np.random.default_rng(7)
-    res = 2.0 * np.pi / 2**17
-    for k in range(2000):
-        q = rng.uniform(-np.pi, np.pi, robot.n)
-        if k % 2:
-            q = np.round(q / res) * res  # encoder readings
-        x, R, J = kin.update(q)
-        xb, Rb, Jb = frame_kinematics(q, *ch)
-        assert np.array_equal(x, xb) and np.array_equal(R, Rb) and np.array_equal(J, Jb), q
-
-
-def test_chain_of_refuses_other_joints() -> None:
-    m = pin.Model()
-    m.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slide")
-    m.addFrame(pin.Frame("ee", 1, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    with pytest.raises(ValueError, match="revolute"):
-        chain_of(m, "ee")
 
 
 def test_grid_batched_equals_serial_bit_for_bit(grid_runs) -> None:

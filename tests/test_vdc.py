@@ -32,7 +32,8 @@ from hule_viz.cli import build_parser, session_config
 from hule_viz.config import SessionConfig
 from hule_viz.control import nal as nl
 from hule_viz.control import regressor as rg
-from hule_viz.control.base import Kinematics, Measurement
+from hule_viz.control.base import Measurement
+from hule_viz.control.kinematics import Kinematics
 from hule_viz.control.vdc import VdcController, link_parameters
 from hule_viz.model import RobotModel, ee_jacobian, ee_placement, load_model
 from hule_viz.session import Session

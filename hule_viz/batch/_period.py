@@ -25,12 +25,12 @@ try:
     from numba import prange
 except ImportError:  # pragma: no cover - numba is a declared dependency
     prange = range  # type: ignore[misc,assignment]
-from hule_viz.batch.kinematics import frame_kinematics_into
 from hule_viz.control._kernels import (
     KIN_COLS,
     vdc_task_velocity_into,
     vdc_torques_into,
 )
+from hule_viz.control._kernels_chain import frame_kinematics_into
 from hule_viz.control._kernels_linalg import (
     NMAX,
     izz_from_factor_into,
@@ -268,7 +268,7 @@ def _trial(  # type: ignore[no-untyped-def]
     x = local1(3)
     R = local2(3, 3)
     J = (local1(_N6) if small else np.empty(6 * n))[: 6 * n].reshape((6, n))
-    frame_kinematics_into(sn, cn, chain_R, chain_p, chain_ax, frame_R, frame_p, x, R, J)
+    frame_kinematics_into(sn, cn, qd, chain_R, chain_p, chain_ax, frame_R, frame_p, x, R, J)
     a_acc = 0.0
     if w[W_EST] != EST_FILTERED:  # VirtualWall._accelerometer: -n.a + noise + bias
         a_acc = -((w[W_N0] * acc[i, 0] + w[W_N1] * acc[i, 1]) + w[W_N2] * acc[i, 2])

@@ -316,7 +316,7 @@ class _Lockstep(FusedLoop):
             self.warn, self.time, o.qadr, o.vadr, o.act, o.lim_qadr, o.ee, o.hand, o.res,
             o.tau_max, o.lim_lo, o.lim_hi, o.pp, o.ring, o.q_prev, o.qd_f, o.tau_app,
             o.fs_state, o.fs_ring, o.fs_noise,
-            o.acc, o.v_end, o.x_h, o.acc_noise, ch.place_R, ch.place_p, ch.axis, ch.frame_R,
+            o.acc, o.v_end, o.x_h, o.acc_noise, ch.place_R, ch.place_p, ch.axes, ch.frame_R,
             ch.frame_p,
             o.wp, o.ws, o.cp, o.K_d, o.B_d, o.f_d, o.inv_g_rb, o.inv_g_act, o.q_start, G0,
             o.place_R, o.place_p, o.axes, o.int_eV, o.int_ea, o.qdd_r, o.qd_r_prev, o.e_V,

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from hule_viz.batch import _period as pk
-from hule_viz.batch.kinematics import Chain, chain_of
+from hule_viz.control.kinematics import Chain, chain_of
 from hule_viz.sim.plant import _NOISE_BLOCK as NOISE_BLOCK
 
 __all__ = [

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from hule_viz.control.base import Controller, Kinematics, Measurement
+from hule_viz.control.base import Controller, Measurement
+from hule_viz.control.kinematics import Kinematics
 from hule_viz.control.registry import (
     ENTRY_POINT_GROUP,
     ControllerInfo,

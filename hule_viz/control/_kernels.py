@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from hule_viz._jit import AVAILABLE, njit
+from hule_viz.control._kernels_chain import chain_kinematics_into
+from hule_viz.control._kernels_chain import cross as _cross
 from hule_viz.control._kernels_linalg import (
     NMAX,
     local1,
@@ -32,17 +34,12 @@ from hule_viz.control._kernels_linalg import (
 )
 
 __all__ = [
-    "AVAILABLE", "KIN_COLS", "chain_kinematics", "chain_kinematics_into", "impedance_task",
+    "AVAILABLE", "KIN_COLS", "impedance_task",
     "log3", "min_norm_correction", "nal_taylor_step", "orientation_error", "phi_from_factor",
     "solve_spd6", "vdc_forces", "vdc_forces_cut", "vdc_forces_into", "vdc_step", "vdc_step_cut",
     "vdc_step_into", "vdc_task_velocity", "vdc_task_velocity_into", "vdc_torques",
     "vdc_torques_cut", "vdc_torques_into",
 ]  # fmt: skip
-
-
-@njit(cache=True, fastmath=False)
-def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float):  # type: ignore[no-untyped-def]
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @njit(cache=True, fastmath=False)
@@ -192,96 +189,6 @@ def vdc_forces_into(  # type: ignore[no-untyped-def]
             for k in range(6):
                 F_r[i, k] = cut[k]
         tau[i] = acc
-
-
-@njit(cache=True, fastmath=False)
-def chain_kinematics(q, qd, place_R, place_p, axes):  # type: ignore[no-untyped-def]
-    """Serial-chain kinematics of the joint frames, as Pinocchio computes them.
-
-    place_R (n, 3, 3), place_p (n, 3): each joint's placement in its parent joint frame;
-    axes (n, 3): the revolute axis of each joint in its own frame (kappa_i, eq. 7).
-    Returns R (n, 3, 3) R_WB, p (n, 3), the world Jacobian Jw (6, n) about the origin (linear
-    first) and its time derivative dJw (6, n) at joint velocities qd.
-    """
-    n = q.shape[0]
-    sn = np.empty(n)
-    cn = np.empty(n)
-    sincos_into(q, sn, cn)
-    R = np.zeros((n, 3, 3))
-    p = np.zeros((n, 3))
-    Jw = np.zeros((6, n))
-    dJw = np.zeros((6, n))
-    chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw)
-    return R, p, Jw, dJw
-
-
-@njit(cache=True, fastmath=False)
-def chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw):  # type: ignore[no-untyped-def]
-    """:func:`chain_kinematics` from sin q and cos q (n,) into R, p, Jw and dJw (rows or
-    columns i < n written)."""
-    n = qd.shape[0]
-    # 3x3 products written out: numba's @ calls BLAS, ~1 us per call at this size
-    A = local2(3, 3)
-    Rot = local2(3, 3)
-    a = local1(3)
-    pi = local1(3)
-    w0 = w1 = w2 = 0.0  # world angular velocity of the parent link
-    v0 = v1 = v2 = 0.0  # world velocity of the parent joint origin
-    pp0 = pp1 = pp2 = 0.0
-    for i in range(n):
-        # R_i = R_{i-1} place_R_i Rot(axis_i, q_i); p_i = p_{i-1} + R_{i-1} place_p_i
-        for r in range(3):
-            for k in range(3):
-                if i == 0:
-                    A[r, k] = place_R[i, r, k]
-                else:
-                    A[r, k] = (
-                        R[i - 1, r, 0] * place_R[i, 0, k]
-                        + R[i - 1, r, 1] * place_R[i, 1, k]
-                        + R[i - 1, r, 2] * place_R[i, 2, k]
-                    )
-            if i == 0:
-                pi[r] = place_p[i, r]
-            else:
-                pi[r] = p[i - 1, r] + (
-                    R[i - 1, r, 0] * place_p[i, 0]
-                    + R[i - 1, r, 1] * place_p[i, 1]
-                    + R[i - 1, r, 2] * place_p[i, 2]
-                )
-        ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
-        c, sn_i = cn[i], sn[i]
-        C1 = 1.0 - c
-        Rot[0, 0] = c + ux * ux * C1
-        Rot[0, 1] = ux * uy * C1 - uz * sn_i
-        Rot[0, 2] = ux * uz * C1 + uy * sn_i
-        Rot[1, 0] = uy * ux * C1 + uz * sn_i
-        Rot[1, 1] = c + uy * uy * C1
-        Rot[1, 2] = uy * uz * C1 - ux * sn_i
-        Rot[2, 0] = uz * ux * C1 - uy * sn_i
-        Rot[2, 1] = uz * uy * C1 + ux * sn_i
-        Rot[2, 2] = c + uz * uz * C1
-        for r in range(3):
-            for cc in range(3):
-                R[i, r, cc] = A[r, 0] * Rot[0, cc] + A[r, 1] * Rot[1, cc] + A[r, 2] * Rot[2, cc]
-            # world joint axis (the rotation about it does not move it)
-            a[r] = A[r, 0] * axes[i, 0] + A[r, 1] * axes[i, 1] + A[r, 2] * axes[i, 2]
-        # the joint origin moves with the parent link
-        c0, c1, c2 = _cross(w0, w1, w2, pi[0] - pp0, pi[1] - pp1, pi[2] - pp2)
-        vi0, vi1, vi2 = v0 + c0, v1 + c1, v2 + c2
-        # column i: angular a, linear about the origin p_i x a
-        l0, l1, l2 = _cross(pi[0], pi[1], pi[2], a[0], a[1], a[2])
-        # da/dt = w_parent x a (the axis is fixed in the parent link)
-        da0, da1, da2 = _cross(w0, w1, w2, a[0], a[1], a[2])
-        # d/dt (p x a) = pdot x a + p x adot
-        e0, e1, e2 = _cross(vi0, vi1, vi2, a[0], a[1], a[2])
-        f0, f1, f2 = _cross(pi[0], pi[1], pi[2], da0, da1, da2)
-        Jw[0, i], Jw[1, i], Jw[2, i], Jw[3, i], Jw[4, i], Jw[5, i] = l0, l1, l2, a[0], a[1], a[2]
-        dJw[0, i], dJw[1, i], dJw[2, i] = e0 + f0, e1 + f1, e2 + f2
-        dJw[3, i], dJw[4, i], dJw[5, i] = da0, da1, da2
-        p[i, 0], p[i, 1], p[i, 2] = pi[0], pi[1], pi[2]
-        w0, w1, w2 = w0 + a[0] * qd[i], w1 + a[1] * qd[i], w2 + a[2] * qd[i]
-        v0, v1, v2 = vi0, vi1, vi2
-        pp0, pp1, pp2 = pi[0], pi[1], pi[2]
 
 
 KIN_COLS = 33

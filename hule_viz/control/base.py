@@ -1,9 +1,9 @@
-"""The controller protocol, the measurement every controller receives, and shared kinematics.
+"""The controller protocol and the measurement every controller receives.
 
 Controllers see only sampled signals (quantized joint angles, backward-difference velocities,
-the handle force sensor) and the virtual wall's force computed from them. Kinematics uses the
-controller's nominal Pinocchio model: the exoskeleton's geometry is known exactly, its inertia
-without the person's arm.
+the handle force sensor) and the virtual wall's force computed from them. The kinematics
+(:mod:`hule_viz.control.kinematics`) is the controller's nominal model's: the exoskeleton's
+geometry is known exactly, its inertia without the person's arm.
 
 Sign conventions (the paper's eq. 21 read physically): ``f_h`` is the wrench the person applies
 to the handle and ``f_c`` the wrench the virtual wall applies to it, both in the world frame,
@@ -16,16 +16,13 @@ written).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from hule_viz.sim.trajectory import Reference
 
-if TYPE_CHECKING:
-    import pinocchio as pin
-
-__all__ = ["Controller", "Kinematics", "Measurement"]
+__all__ = ["Controller", "Measurement"]
 
 
 @dataclass(slots=True)
@@ -93,43 +90,3 @@ class Controller(Protocol):
     def write_channels(self, out: np.ndarray) -> None:
         """Fill ``out[:len(channels())]`` with this step's values (after :meth:`compute`)."""
         return None
-
-
-_PIN: Any = None
-
-
-def _pinocchio() -> Any:
-    """The ``pinocchio`` module, imported on first use (the registry and the parameter table
-    import this module without needing it)."""
-    global _PIN
-    if _PIN is None:
-        import pinocchio
-
-        _PIN = pinocchio
-    return _PIN
-
-
-class Kinematics:
-    """Forward kinematics and Jacobian of the end-effector frame on a Pinocchio model."""
-
-    def __init__(self, model: pin.Model, frame: str) -> None:
-        self.model = model
-        self.data = model.createData()
-        if not model.existFrame(frame):
-            raise ValueError(f"frame {frame!r} not in the Pinocchio model")
-        self.fid = model.getFrameId(frame)
-
-    def update(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x (3,), R (3, 3), J (6, n)) at q; J is LOCAL_WORLD_ALIGNED, linear first."""
-        m, d, pin = self.model, self.data, _pinocchio()
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacement(m, d, self.fid)
-        J = pin.getFrameJacobian(m, d, self.fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
-        oMf = d.oMf[self.fid]
-        return oMf.translation.copy(), oMf.rotation.copy(), J
-
-    def measure(
-        self, t: float, q: np.ndarray, qd: np.ndarray, f_h: np.ndarray, f_c: np.ndarray
-    ) -> Measurement:
-        x, R, J = self.update(q)
-        return Measurement(t, q, qd, x, R, J, J @ qd, f_h, f_c)

@@ -49,6 +49,7 @@ import pinocchio as pin
 
 from hule_viz.control import _kernels, _kernels_vpf
 from hule_viz.control.base import Measurement
+from hule_viz.control.kinematics import chain_of
 from hule_viz.control.nal import NaturalAdaptation, bregman_logdet_batch, phi_to_L_batch
 from hule_viz.control.regressor import (
     G0,
@@ -169,10 +170,8 @@ class VdcController:
         self.fid = self.model.getFrameId(robot.ee_frame)
         self._Xinv = np.zeros((self.n, 6, 6))  # world (about the origin) -> {B_i} coordinates
         self._Sp = np.zeros((self.n, 3, 3))
-        placements = [self.model.jointPlacements[j] for j in self._jids]
-        self._place_R = np.array([M.rotation for M in placements])
-        self._place_p = np.array([M.translation for M in placements])
-        self._axes = np.asarray(robot.joint_axes, dtype=float).copy()
+        chain = chain_of(self.model, robot.ee_frame)  # the joints' placements and axes
+        self._place_R, self._place_p, self._axes = chain.place_R, chain.place_p, chain.axes
         self._zero_n = np.zeros(self.n)
         self._tel = _Flows(robot, self.phi_true, self.I_m_true)
         self._zero_state()
