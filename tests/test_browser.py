@@ -181,7 +181,7 @@ def test_zwidth_button_shows_real_progress_points_and_cancels(app: Any, page: An
     page.get_by_text("1 of 2 values done").wait_for(timeout=90_000)
     value, k_max = panel.sweep.points[0]  # whichever value's search ended first
     assert value in ZWIDTH_VALUES["damping"] and k_max > 0.0
-    xs, ys, _stem = panel.plot.data
+    xs, ys, _stem, _top = panel.plot.data
     assert ys[list(xs).index(value)] == pytest.approx(k_max)  # the curve has the point
     assert job.progress < 1.0 and job.status == "running"
     page.get_by_role("button", name="Cancel the computation").click()

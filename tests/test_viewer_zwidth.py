@@ -113,9 +113,14 @@ def test_the_tab_quotes_the_shipped_map_of_the_sessions_plant(
     verdict = "inside (expect passive)" if k_at >= 3000.0 else "outside (expect"
     assert f"k_max is about {k_at:.0f} N/m; your k_e = 3000 N/m is **{verdict}" in text
     # the plotted curve is that map's
-    xs, ys, stem = (np.asarray(a) for a in panel.plot.data)
+    xs, ys, stem, top = (np.asarray(a) for a in panel.plot.data)
     assert np.allclose(ys, np.interp(xs, *zip(*view.curve, strict=True)))
     assert stem.max() == 3000.0
+    # the shaded band above the curve is each value's bracket, within the search's 2 %
+    assert view.band is not None and view.coarse is None
+    assert np.all(top >= ys)
+    assert all(hi / lo - 1.0 <= 0.02 + 1e-9 for _v, lo, hi in view.band if lo > 0.0)
+    assert np.allclose(top, np.interp(xs, [b[0] for b in view.band], [b[2] for b in view.band]))
 
 
 def test_settings_without_a_map_say_so_and_quote_none(viewer: LiveViewer) -> None:
@@ -129,7 +134,7 @@ def test_settings_without_a_map_say_so_and_quote_none(viewer: LiveViewer) -> Non
     ), text
     assert "Press **Compute this Z-width map** to map them." in text
     assert "k_max" not in text and "inside" not in text
-    _xs, ys, _stem = panel.plot.data
+    _xs, ys, _stem, _top = panel.plot.data
     assert not np.any(ys)  # no curve drawn
     # moving k_e keeps the settings: still no map, no lookup of another one
     n = len(panel._maps)
@@ -189,7 +194,9 @@ def test_the_shipped_able_maps_are_this_codes(element: str) -> None:
     s = map_settings(target, cfg).resolved()
     # the CLI's sweep of both criteria (docs/zwidth.md) holds the map's points
     both = zwidth.params_key(
-        dataclasses.replace(s, criteria=zwidth.CRITERIA), element, zwidth.PAPER_VALUES[element]
+        dataclasses.replace(s, criteria=zwidth.CRITERIA, coarse=0.0),
+        element,
+        zwidth.PAPER_VALUES[element],
     )
     path = cache.cache_path(both, cache.bundled_dir())
     assert path.is_file(), path

@@ -7,7 +7,8 @@ its own module (see :mod:`.page`).
 from hule_viz.server.viewer.page import LiveViewer, Panel
 from hule_viz.server.viewer.presets import load_presets
 from hule_viz.server.viewer.status import status_html
-from hule_viz.server.viewer.zwidth_panel import ELEMENT_AXIS, ZwidthPanel, load_zwidth_curve
+from hule_viz.server.viewer.zwidth_panel import ZwidthPanel, load_zwidth_curve
+from hule_viz.server.viewer.zwidth_plot import ELEMENT_AXIS
 
 __all__ = [
     "ELEMENT_AXIS",

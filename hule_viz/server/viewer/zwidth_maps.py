@@ -20,10 +20,13 @@ from typing import Any
 
 from hule_viz.analysis import zwidth
 from hule_viz.config import SessionConfig
+from hule_viz.server.viewer.zwidth_plot import Band, Curve
 
 __all__ = [
+    "PAGE_COARSE",
     "MapTarget",
     "MapView",
+    "band_of_result",
     "curve_of_result",
     "find_map",
     "has_energy_setting",
@@ -44,7 +47,9 @@ ENERGY_TEXT = {
     "port": "the port energy E_c",
 }
 
-Curve = list[tuple[float, float]]
+PAGE_COARSE = 0.10
+"""The page computes its maps coarse to fine: every value's bracket first to hi/lo - 1 <= 10 %
+(drawn as a band at once), then each refined to the search's 2 %."""
 
 
 def curve_of_result(data: Any, element: str, model: str) -> Curve | None:
@@ -63,6 +68,22 @@ def curve_of_result(data: Any, element: str, model: str) -> Curve | None:
         if math.isfinite(value) and math.isfinite(k_max):
             pts.append((value, k_max))
     return sorted(pts) or None
+
+
+def band_of_result(data: Any) -> Band:
+    """Each point's bracket of k_max [(value, lo, hi) [N/m]] of a ``hule-viz zwidth --json``
+    result, sorted (hi = lo where no k_e above was verified not passive: a capped search)."""
+    out = []
+    for p in data.get("points", []) if isinstance(data, dict) else []:
+        try:
+            value, lo = float(p["value"]), float(p["k_max"])
+            hi = (p.get("k_max_bracket") or [None, None])[1]
+            hi = lo if hi is None else float(hi)
+        except (KeyError, TypeError, ValueError):
+            continue
+        if math.isfinite(value) and math.isfinite(lo) and math.isfinite(hi):
+            out.append((value, lo, max(lo, hi)))
+    return sorted(out)
 
 
 def has_energy_setting() -> bool:
@@ -114,10 +135,18 @@ class MapTarget:
 @dataclass(frozen=True)
 class MapView:
     """A map found for a :class:`MapTarget`: its curve [(element value, k_max [N/m])] sorted,
-    and where it came from ("shipped", "cache", "computed")."""
+    where it came from ("shipped", "cache", "computed", "computing"), each value's bracket
+    (``band``; None: k_max alone is known) and, while it is coarser than the search's final
+    resolution, that resolution [-] (``coarse``, e.g. 0.1)."""
 
     curve: Curve
     source: str
+    band: Band | None = None
+    coarse: float | None = None
+
+    def bands(self) -> Band:
+        """[(value, lo, hi) [N/m]]: the brackets, or k_max as a band of no width."""
+        return self.band if self.band else [(v, k, k) for v, k in self.curve]
 
 
 def target_of(
@@ -159,9 +188,10 @@ def target_of(
 
 def map_settings(target: MapTarget, cfg: SessionConfig | None) -> zwidth.ZwidthSettings:
     """The sweep settings of ``target``'s map: the criterion the map draws
-    (:data:`~hule_viz.analysis.zwidth.MAP_CRITERIA`), its energy, and ``cfg``'s settings (the
-    session's configuration; None or another model: that model's standard trial)."""
-    base = zwidth.ZwidthSettings(criteria=zwidth.MAP_CRITERIA)
+    (:data:`~hule_viz.analysis.zwidth.MAP_CRITERIA`), its energy, coarse to fine
+    (:data:`PAGE_COARSE`), and ``cfg``'s settings (the session's configuration; None or another
+    model: that model's standard trial)."""
+    base = zwidth.ZwidthSettings(criteria=zwidth.MAP_CRITERIA, coarse=PAGE_COARSE)
     if has_energy_setting():
         base = dataclasses.replace(base, energy=target.energy)  # type: ignore[call-arg]
     if cfg is None or cfg.model != target.model:
@@ -179,7 +209,7 @@ def find_map(target: MapTarget, values: list[float], cfg: SessionConfig | None) 
     s = map_settings(target, cfg)
     s = dataclasses.replace(s, controller=s.controller or zwidth.default_controller(s.model))
     s = s.resolved().validate()
-    both = dataclasses.replace(s, criteria=zwidth.CRITERIA)
+    both = dataclasses.replace(s, criteria=zwidth.CRITERIA, coarse=0.0)  # the CLI's sweep
     for settings in (s, both):
         key = zwidth.params_key(settings, target.element, values)
         hit = zwidth.cache_load(key)
@@ -192,7 +222,8 @@ def find_map(target: MapTarget, values: list[float], cfg: SessionConfig | None) 
         )
         if pts:
             # the writable cache is read first: a hit without a file there is the package's
-            return MapView(pts, "cache" if zwidth.cache_path(key).is_file() else "shipped")
+            source = "cache" if zwidth.cache_path(key).is_file() else "shipped"
+            return MapView(pts, source, band_of_result(hit) or None)
     return None
 
 
@@ -217,23 +248,32 @@ def map_text(
     target: MapTarget,
     view: MapView,
     params: dict[str, Any],
-    at: tuple[float, bool],
+    at: tuple[float, float, bool],
     light: str,
 ) -> str:
     """The tab's sentence for ``view``, the map of ``target``: what it is of, k_max [N/m] at
-    the element's value (``at``: k_max there and whether the value is inside the map's range)
-    and, for the session's own model, where its k_e stands; ``light`` the light's state."""
+    the element's value (``at``: the bracket's lo and hi there and whether the value is inside
+    the map's range; while the map is coarse, the band lo..hi) and, for the session's own
+    model, where its k_e stands; ``light`` the light's state."""
     name, _unit = zwidth.ELEMENT_PARAM[target.element]
     value, k_e = float(params[name]), float(params["k_e"])
-    k_at, inside_range = at
+    k_at, k_hi, inside_range = at
     beyond = "" if inside_range else " (beyond the computed range)"
     head = f"**Z-width map of {target.describe()}** ({view.source}). "
-    line = f"At {name} = {value:g}{beyond}, k_max is about {k_at:.0f} N/m"
+    if view.coarse:
+        line = (
+            f"At {name} = {value:g}{beyond}, k_max is between {k_at:.0f} and {k_hi:.0f} N/m "
+            f"(every value within {100.0 * view.coarse:g} % so far; refining)"
+        )
+    else:
+        line = f"At {name} = {value:g}{beyond}, k_max is about {k_at:.0f} N/m"
     if target.model != target.session_model:
         return head + line + "; it is not this session's model: no verdict on your setting."
     energy = "E_meas" if target.energy == "measured" else "E_c"
     if k_e <= k_at:
         verdict = "inside (expect passive)"
+    elif view.coarse and k_e <= k_hi:
+        verdict = "in the band (passive or not is not decided at this resolution yet)"
     else:
         verdict = f"outside (expect {energy} below -eps: the wall generates energy)"
     text = head + f"{line}; your k_e = {k_e:.0f} N/m is **{verdict}**."

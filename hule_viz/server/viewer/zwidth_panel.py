@@ -19,26 +19,25 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import threading
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import viser
 
 from hule_viz.analysis import zwidth
 from hule_viz.analysis.zwidth.workers import start_early
 from hule_viz.config import SessionConfig, apply_params
 from hule_viz.resources import asset_path, cache_dir
-from hule_viz.server.jobs import Job, JobManager, JobProgress, PoolFullError
+from hule_viz.server.jobs import JobManager, JobProgress, PoolFullError
 from hule_viz.server.runtime import LiveRuntime
 from hule_viz.server.viewer.actions import Actions
 from hule_viz.server.viewer.status import light_of
 from hule_viz.server.viewer.zwidth_maps import (
     MapTarget,
     MapView,
+    band_of_result,
     curve_of_result,
     find_map,
     map_settings,
@@ -46,15 +45,14 @@ from hule_viz.server.viewer.zwidth_maps import (
     no_map_text,
     target_of,
 )
+from hule_viz.server.viewer.zwidth_plot import ELEMENT_AXIS, Curve, MapPlot
 from hule_viz.server.viewer.zwidth_pool import SweepPool
+from hule_viz.server.viewer.zwidth_sweep import MapSweep
 
-__all__ = ["ELEMENT_AXIS", "ZWIDTH_CACHE_DIRS", "ZwidthPanel", "live_config",
+__all__ = ["ZWIDTH_CACHE_DIRS", "ZwidthPanel", "live_config",
            "load_zwidth_curve", "warm_sweep_workers"]  # fmt: skip
 
 log = logging.getLogger(__name__)
-
-ELEMENT_AXIS = {"damping": ("b_e", "b_e [Ns/m]"), "mass": ("m_d", "m_d [kg]")}
-"""Elements the map is drawn for: the live parameter on its x axis and the axis label."""
 
 ZWIDTH_CACHE_DIRS: list[Path] | None = None
 """Folders of ``hule-viz zwidth --json`` result files read by :func:`load_zwidth_curve` after
@@ -65,8 +63,6 @@ SWEEP_NICE = 10
 
 IDLE_S = 600.0
 """Seconds without a computation after which the tab stops its worker processes."""
-
-Curve = list[tuple[float, float]]
 
 
 def warm_sweep_workers(workers: int = 2) -> None:
@@ -132,27 +128,6 @@ def _lower_priority() -> None:
         log.debug("could not lower the sweep's priority")
 
 
-class _Sweep:
-    """One computation: its job and the points found so far."""
-
-    def __init__(self, target: MapTarget, values: list[float]) -> None:
-        self.target = target
-        self.element = target.element
-        self.values = values
-        self.model = target.model
-        self.points: list[tuple[float, float]] = []  # (value, k_max) as each search ends
-        self.job: Job | None = None
-        self._progress: JobProgress | None = None
-
-    def on_point(self, value: float, k_max: float | None, _k_stable: float | None) -> None:
-        """A value's search ended: keep its point and show it as the job's partial result."""
-        if k_max is not None and math.isfinite(k_max):
-            self.points.append((float(value), float(k_max)))  # list.append: thread-safe
-        if self._progress is not None:
-            pts = [{"value": v, "k_max": k} for v, k in sorted(self.points)]
-            self._progress.publish({"element": self.element, "model": self.model, "points": pts})
-
-
 class ZwidthPanel:
     """The Z-width tab, built in the current GUI container (``allowance``: a student's share of
     the class's jobs, :class:`~hule_viz.server.classroom.quotas.Allowance`, or None).
@@ -195,13 +170,14 @@ class ZwidthPanel:
         self._key: tuple[Any, ...] | None = None
         self.target: MapTarget | None = None
         """The map the session needs, as last drawn."""
-        self._element = ""
-        self.sweep: _Sweep | None = None
+        self.sweep: MapSweep | None = None
         """The running or last computation."""
         self.pool = SweepPool(workers, IDLE_S)
         """The computations' worker pool, kept from the first computation until :meth:`close`
         or its ``idle_s`` without one."""
-        self._shown_points = -1
+        self._shown_points = -1  # -2: the last computation's end is drawn
+        self._run_key: tuple[Any, ...] | None = None  # what the running map was drawn for
+        self._run_at: tuple[float, float, bool] | None = None
         self._note = ""  # how the last computation ended, shown above the verdict
         gui = server.gui
         gui.add_markdown(
@@ -219,21 +195,8 @@ class ZwidthPanel:
             "the cache."
         )
         self.md = gui.add_markdown("loading the Z-width map for these settings ...")
-        z = np.zeros(2)
-        self.plot = gui.add_uplot(
-            (np.array([0.0, 1.0]), z, z),
-            (
-                {"label": "value"},
-                {"label": "k_max [N/m]", "stroke": "#1f77b4", "width": 2,
-                 "fill": "rgba(31,119,180,0.12)"},
-                {"label": "your (value, k_e)", "stroke": "#d62728", "width": 3,
-                 "points": {"show": False}},
-            ),
-            title="Z-width: largest passive k_e [N/m]",
-            scales={"x": {"time": False}},
-            axes=({"label": "element value"}, {"label": "k_e [N/m]", "size": 60}),
-            aspect=1.4,
-        )  # fmt: skip
+        self.chart = MapPlot(gui)
+        self.plot = self.chart.plot
         self.button = gui.add_button("Compute this Z-width map", icon=viser.Icon.CALCULATOR)
         self.b_cancel = gui.add_button(
             "Cancel the computation", icon=viser.Icon.X, color="red", visible=False
@@ -299,10 +262,10 @@ class ZwidthPanel:
             self.act.notify(event, "Z-width", refusal)
             return
         target = self._target(st)
-        sweep = _Sweep(target, list(self.values[element]))
         cfg = live_config(self.rt, st)
         # the settings the tab's lookup keys (zwidth_maps.find_map): the result lands there
         settings = map_settings(target, cfg)
+        sweep = MapSweep(target, list(self.values[element]), settings.rel_tol)
         job_params = {"element": element, "values": sweep.values, "model": target.model,
                       "controller": settings.controller or cfg.controller,
                       "plant": cfg.plant.profile if target.model == cfg.model else "ideal",
@@ -316,7 +279,8 @@ class ZwidthPanel:
                 _lower_priority()
                 ex = self.pool.take()
                 kw: dict[str, Any] = {"executor": ex, "progress": progress,
-                                      "on_point": sweep.on_point, "cancel": progress.cancelled,
+                                      "on_point": sweep.on_point, "on_band": sweep.on_band,
+                                      "cancel": progress.cancelled,
                                       "settings": settings}  # the map's criterion, its energy
                 try:
                     out["result"] = zwidth.run_zwidth(
@@ -348,6 +312,7 @@ class ZwidthPanel:
             self.allowance.job_started(sweep.job.id)
         self.sweep = sweep
         self._shown_points = -1
+        self._run_key = None
         self._note = ""
         self._key = None
         log.info("Z-width job %s: %s on %s, %d values", sweep.job.id, element, target.model,
@@ -374,7 +339,7 @@ class ZwidthPanel:
                 self._finish(sw)
         self._draw_map(st)
 
-    def _show_running(self, sw: _Sweep, st: dict[str, Any]) -> None:
+    def _show_running(self, sw: MapSweep, st: dict[str, Any]) -> None:
         assert sw.job is not None
         self.button.disabled = True
         self.b_cancel.visible = True
@@ -383,19 +348,28 @@ class ZwidthPanel:
         if self.progress.value != value:  # only changes go to the browsers
             self.progress.value = value  # type: ignore[misc]
         pts = sorted(sw.points)
+        params = st["params"]
+        view = sw.view("computing")
+        at = None
+        run_key = (sw.version, sw.element, params["k_e"], params[ELEMENT_AXIS[sw.element][0]])
+        if run_key != self._run_key:
+            self._run_key = run_key
+            self._key = None
+            band = view.bands() if view is not None else [(v, k, k) for v, k in pts]
+            at = self.chart.draw(sw.element, band or None, params)
+            self._run_at = at
+        at = self._run_at
         if not sw.job.cancel_event.is_set():
             text = (
                 f"computing the Z-width map for '{sw.element}' on {sw.model}: "
                 f"{len(pts)} of {len(sw.values)} values done, {value:.0f} % of the trials"
             )
+            if view is not None and view.coarse and at is not None:
+                text += "\n\n" + map_text(sw.target, view, params, at, light_of(st)["state"])
             if self.md.content != text:
                 self.md.content = text
-        if len(pts) != self._shown_points or sw.element != self._element:
-            self._shown_points = len(pts)
-            self._key = None
-            self._plot(sw.element, pts or None, st["params"])
 
-    def _finish(self, sw: _Sweep) -> None:
+    def _finish(self, sw: MapSweep) -> None:
         assert sw.job is not None
         self._shown_points = -2
         self.button.disabled = False
@@ -406,11 +380,15 @@ class ZwidthPanel:
         ident = sw.target.ident
         if job.status == "done" and job.result is not None:
             curve = curve_of_result(job.result, sw.element, sw.model)
-            self._maps[ident] = MapView(curve, "computed") if curve else None
+            band = band_of_result(job.result) or None
+            self._maps[ident] = MapView(curve, "computed", band) if curve else None
             log.info("Z-width job %s done (%s)", job.id, job.result.get("cache", "computed"))
         elif job.status == "cancelled":
-            if sw.points:  # the partial map, for these settings only
-                self._maps[ident] = MapView(sorted(sw.points), "computed (cancelled)")
+            partial = sw.view("computed (cancelled)")  # the partial map, these settings only
+            if partial is None and sw.points:
+                partial = MapView(sorted(sw.points), "computed (cancelled)")
+            if partial is not None:
+                self._maps[ident] = partial
             self._note = f"Computation cancelled after {len(sw.points)} values. "
         else:
             log.warning("Z-width job %s failed: %s", job.id, job.error)
@@ -459,39 +437,9 @@ class ZwidthPanel:
             return
         view = self._maps[target.ident]
         if view is None:
-            self._plot(element, None, params)
+            self.chart.draw(element, None, params)
             self.md.content = self._note + no_map_text(target)
             return
-        at = self._plot(element, view.curve, params)
+        at = self.chart.draw(element, view.bands(), params)
         assert at is not None
         self.md.content = self._note + map_text(target, view, params, at, light["state"])
-
-    def _plot(
-        self, element: str, curve: Curve | None, params: dict[str, Any]
-    ) -> tuple[float, bool] | None:
-        """Draw ``curve`` and the red stem of the current setting; returns k_max [N/m] at the
-        setting's element value and whether that value is inside the curve's range (None
-        without a curve)."""
-        name, label = ELEMENT_AXIS[element]
-        value, k_e = float(params[name]), float(params["k_e"])
-        out: tuple[float, bool] | None = None
-        # uPlot cannot take gaps (NaN) in this data: the current setting is drawn as a red stem
-        # from 0 up to k_e at the element's value (three samples at the same x)
-        if not curve:
-            hi = max(2.0 * value, 1.0)
-            xs = np.array([0.0, value, value, value, hi])
-            self.plot.data = (xs, np.zeros(5), np.array([0.0, 0.0, k_e, 0.0, 0.0]))
-        else:
-            cx = np.array([c[0] for c in curve])
-            cy = np.array([c[1] for c in curve])
-            out = (float(np.interp(value, cx, cy)), bool(cx[0] <= value <= cx[-1]))
-            i = int(np.searchsorted(cx, value))
-            xs = np.concatenate([cx[:i], [value] * 3, cx[i:]])
-            ys = np.interp(xs, cx, cy)
-            stem = np.zeros(len(xs))
-            stem[i + 1] = k_e
-            self.plot.data = (xs, ys, stem)
-        if element != self._element:
-            self._element = element
-            self.plot.axes = ({"label": label}, {"label": "k_e [N/m]", "size": 60})
-        return out
