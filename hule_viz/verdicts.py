@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from hule_viz.sim.environment import passivity_tolerance, spring_energy
+
 __all__ = [
     "dynamic_status",
     "judge",
@@ -76,13 +78,13 @@ def _spring_peak(session: Any, delta: np.ndarray) -> float:
     """max 0.5 k_e delta^2 over the rows in contact [J] (the wall's ``E_spring_peak``)."""
     peak = float(delta.max()) if delta.size else 0.0
     peak = peak if peak > 0.0 and session.wall.enabled else 0.0
-    return 0.5 * session.cfg.env.k_e * peak * peak
+    return spring_energy(session.cfg.env.k_e, peak)
 
 
 def _eps(session: Any, delta: np.ndarray) -> float:
     """max(eps_min, eps_fraction x :func:`_spring_peak`) [J]."""
     env = session.cfg.env
-    return max(env.eps_min, env.eps_fraction * _spring_peak(session, delta))
+    return passivity_tolerance(env.eps_min, env.eps_fraction, _spring_peak(session, delta))
 
 
 def judge(session: Any) -> dict[str, Any]:
@@ -240,7 +242,7 @@ def dynamic_status(session: Any) -> dict[str, Any]:
     w = session.wall
     env = session.cfg.env
     peak = session.delta_meas_peak
-    eps_meas = max(env.eps_min, env.eps_fraction * 0.5 * env.k_e * peak * peak)
+    eps_meas = passivity_tolerance(env.eps_min, env.eps_fraction, spring_energy(env.k_e, peak))
     E_meas_min = float(session.E_meas_min)
     cut = session.safety_cut
     diverged = bool(session.diverged)

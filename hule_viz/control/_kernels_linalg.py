@@ -27,6 +27,7 @@ from hule_viz._jit import AVAILABLE, njit
 __all__ = [
     "NMAX",
     "axpe4",
+    "cholesky_solve_into",
     "izz_from_factor_into",
     "local1",
     "local2",
@@ -281,21 +282,31 @@ def solve_spd6(A, b):  # type: ignore[no-untyped-def]
 def solve_spd6_into(A, b, x):  # type: ignore[no-untyped-def]
     """:func:`solve_spd6` into ``x`` (m,) (on the stack for m = 6; raises LinAlgError)."""
     m = A.shape[0]
-    # every element of Lc and y that is read has been written before
     Lc = local2(6, 6) if m == 6 else np.zeros((m, m))
+    y = local1(6) if m == 6 else np.zeros(m)
+    if not cholesky_solve_into(A, b, x, Lc, y):
+        raise np.linalg.LinAlgError("J J^T is singular (kinematic singularity)")
+
+
+@njit(cache=True, fastmath=False)
+def cholesky_solve_into(A, b, x, Lc, y):  # type: ignore[no-untyped-def]
+    """x = A^-1 b for a symmetric positive-definite (m, m) A (its lower triangle is read):
+    A = Lc Lc^T, then Lc y = b and Lc^T x = y, with the work arrays Lc (m, m) and y (m,)
+    (every element read is written first). Returns False, x untouched, if A is not positive
+    definite."""
+    m = A.shape[0]
     for j in range(m):
         s = A[j, j]
         for k in range(j):
             s -= Lc[j, k] * Lc[j, k]
         if not s > 0.0:
-            raise np.linalg.LinAlgError("J J^T is singular (kinematic singularity)")
+            return False
         Lc[j, j] = np.sqrt(s)
         for i in range(j + 1, m):
             s = A[i, j]
             for k in range(j):
                 s -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = s / Lc[j, j]
-    y = local1(6) if m == 6 else np.zeros(m)
     for i in range(m):
         s = b[i]
         for k in range(i):
@@ -306,6 +317,7 @@ def solve_spd6_into(A, b, x):  # type: ignore[no-untyped-def]
         for k in range(i + 1, m):
             s -= Lc[k, i] * x[k]
         x[i] = s / Lc[i, i]
+    return True
 
 
 @njit(cache=True, fastmath=False)

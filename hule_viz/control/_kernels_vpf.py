@@ -37,11 +37,12 @@ import numpy as np
 from hule_viz._jit import njit
 from hule_viz.control._kernels import (
     KIN_COLS,
-    _cross,
     vdc_forces_cut,
     vdc_step_cut,
     vdc_torques_cut,
 )
+from hule_viz.control._kernels_chain import cross as _cross
+from hule_viz.control._kernels_linalg import cholesky_solve_into
 
 __all__ = [
     "BODY_COLS",
@@ -238,26 +239,9 @@ def vdc_channels(  # type: ignore[no-untyped-def]
         for a in range(6):
             acc += kin[i, 12 + a] * Bcut[i, a]
         rhs[i] = tau[i] - acc
-    # Cholesky solve (M is symmetric positive definite)
-    for i in range(n):
-        for k in range(i + 1):
-            s = M[i, k]
-            for m in range(k):
-                s -= Lc[i, m] * Lc[k, m]
-            if i == k:
-                Lc[i, i] = math.sqrt(s)
-            else:
-                Lc[i, k] = s / Lc[k, k]
-    for i in range(n):
-        s = rhs[i]
-        for m in range(i):
-            s -= Lc[i, m] * y[m]
-        y[i] = s / Lc[i, i]
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for m in range(i + 1, n):
-            s -= Lc[m, i] * qdd[m]
-        qdd[i] = s / Lc[i, i]
+    if not cholesky_solve_into(M, rhs, qdd, Lc, y):  # M is positive definite: never
+        for i in range(n):
+            qdd[i] = np.nan
     # actual cut wrenches F_i = Bcut_i + sum_{j>=i} I_j a_j, a_j = sum_{k<=j} J_k qdd_k
     for j in range(n):
         for k in range(6):

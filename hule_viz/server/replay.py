@@ -30,6 +30,7 @@ from hule_viz.recording.writers import resolve_path
 from hule_viz.server.runtime.layout import Layout
 from hule_viz.server.scene import body_poses
 from hule_viz.session import Snapshot
+from hule_viz.sim.environment import passivity_tolerance, spring_energy
 from hule_viz.trace import Trace
 
 if TYPE_CHECKING:
@@ -100,8 +101,8 @@ class ReplayWindow:
         for energy, depth in (("E_c", "delta_true"), ("E_meas", "delta")):
             e = _col(names, full, energy if energy in names else "E_c")
             d = np.maximum(_col(names, full, depth), 0.0)
-            peak = np.maximum.accumulate(0.5 * env.k_e * d * d)
-            eps = np.maximum(env.eps_min, env.eps_fraction * peak)
+            peak = np.maximum.accumulate(spring_energy(env.k_e, d))
+            eps = passivity_tolerance(env.eps_min, env.eps_fraction, peak)
             running += [np.minimum.accumulate(np.minimum(e, 0.0))[lo : lo + stop - start],
                         eps[lo : lo + stop - start]]  # fmt: skip
         if len(running[0]) != stop - start:

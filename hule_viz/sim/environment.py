@@ -60,14 +60,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from hule_viz.config import EnvConfig
 from hule_viz.plant_config import PlantConfig
 
-__all__ = ["EnvStep", "VirtualWall"]
+__all__ = ["EnvStep", "VirtualWall", "passivity_tolerance", "spring_energy"]
 
+
+
+def spring_energy(k_e: Any, delta: Any) -> Any:
+    """The energy stored in the wall's spring, 0.5 k_e delta^2 [J] at penetration delta [m]
+    (a number or an array)."""
+    return 0.5 * k_e * delta * delta
+
+
+def passivity_tolerance(eps_min: float, eps_fraction: float, spring_peak: Any) -> Any:
+    """The passivity test's tolerance eps = max(eps_min, eps_fraction x the peak energy stored
+    in the wall's spring) [J] (eq. 27 read with a tolerance, docs/theory.md): a number, or an
+    array where ``spring_peak`` is one (the running peak of a trace)."""
+    if isinstance(spring_peak, np.ndarray):
+        return np.maximum(eps_min, eps_fraction * spring_peak)
+    return max(eps_min, eps_fraction * spring_peak)
 
 @dataclass(slots=True)
 class EnvStep:
@@ -226,7 +242,7 @@ class VirtualWall:
         if self.E_c < self.E_min:
             self.E_min = self.E_c
         if d_next > 0.0 and self.enabled:
-            e_spring = 0.5 * self.cfg.k_e * d_next * d_next
+            e_spring = spring_energy(self.cfg.k_e, d_next)
             if e_spring > self.E_spring_peak:
                 self.E_spring_peak = e_spring
         return self.E_c
@@ -239,7 +255,7 @@ class VirtualWall:
     @property
     def eps(self) -> float:
         """Passivity tolerance [J]: max(eps_min, eps_fraction x peak stored spring energy)."""
-        return max(self.cfg.eps_min, self.cfg.eps_fraction * self.E_spring_peak)
+        return passivity_tolerance(self.cfg.eps_min, self.cfg.eps_fraction, self.E_spring_peak)
 
     @property
     def passive(self) -> bool:
