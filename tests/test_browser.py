@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from _chromium import CHROMIUM, CHROMIUM_ARGS, require_playwright
 from _net import free_port, wait_until
@@ -177,17 +179,22 @@ def test_zwidth_button_shows_real_progress_points_and_cancels(app: Any, page: An
     bar = page.locator('[role="progressbar"]').first
     assert wait_until(lambda: job.progress > 0.0, 60.0)
     assert wait_until(lambda: float(bar.get_attribute("aria-valuenow") or 0.0) > 0.0, 20.0)
-    # the first value's search ends: the page says so and the curve has its point
-    page.get_by_text("1 of 2 values done").wait_for(timeout=90_000)
-    value, k_max = panel.sweep.points[0]  # whichever value's search ended first
-    assert value in ZWIDTH_VALUES["damping"] and k_max > 0.0
-    xs, ys, _stem, _top = panel.plot.data
-    assert ys[list(xs).index(value)] == pytest.approx(k_max)  # the curve has the point
+    # coarse to fine: each value's bracket within 10 %, drawn as a band as it arrives
+    page.get_by_text(re.compile(r"[12] of 2 values within 10 %")).wait_for(timeout=90_000)
+    value, lo, hi = panel.sweep.known()[0]  # value 0 starts the chain
+    assert value == ZWIDTH_VALUES["damping"][0] and 0.0 < lo <= hi <= 1.1 * lo * (1.0 + 1e-9)
+    xs, ys, _stem, top = (np.asarray(a) for a in panel.plot.data)
+    i = list(xs).index(value)
+    assert 0.0 < ys[i] <= top[i] <= 1.1 * ys[i] * (1.0 + 1e-9)  # the curve and its band
     assert job.progress < 1.0 and job.status == "running"
     page.get_by_role("button", name="Cancel the computation").click()
-    page.get_by_text("Computation cancelled after 1 values").wait_for(timeout=60_000)
+    done = page.get_by_text(re.compile(r"Computation cancelled after [012] values"))
+    done.wait_for(timeout=60_000)
     assert job.status == "cancelled" and job.result is not None  # the partial result
-    assert job.result["points"] == [{"value": value, "k_max": k_max}]
+    n = int(re.search(r"after (\d) values", done.inner_text()).group(1))  # type: ignore[union-attr]
+    assert len(job.result["points"]) == n < 3  # the values refined to 2 % before the cancel
+    bands = {b["value"]: b for b in job.result["bands"]}
+    assert bands[value]["lo"] > 0.0 and bands[value]["resolution"] in (0.1, 0.02)
     assert page.get_by_role("button", name="Compute this Z-width map").is_enabled()
 
 

@@ -49,6 +49,14 @@ def test_a_coarse_map_quotes_its_band_and_decides_only_outside_it(k_e: float, ve
     assert f"your k_e = {k_e:.0f} N/m is **{verdict}" in text
 
 
+def test_a_cancelled_coarse_map_says_it_was_not_refined() -> None:
+    view = MapView([(0.0, 1000.0)], "computed (cancelled)", [(0.0, 1000.0, 1100.0)], PAGE_COARSE)
+    text = map_text(_TARGET, view, {"b_e": 0.0, "k_e": 900.0}, (1000.0, 1100.0, True), "passive")
+    assert (
+        "k_max is between 1000 and 1100 N/m (every value within 10 %; not refined further)" in text
+    )
+
+
 def test_a_final_map_keeps_its_single_number() -> None:
     view = MapView([(0.0, 1000.0)], "shipped", [(0.0, 1000.0, 1020.0)])
     text = map_text(_TARGET, view, {"b_e": 0.0, "k_e": 1010.0}, (1000.0, 1020.0, True), "passive")

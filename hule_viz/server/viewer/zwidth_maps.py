@@ -263,7 +263,8 @@ def map_text(
     if view.coarse:
         line = (
             f"At {name} = {value:g}{beyond}, k_max is between {k_at:.0f} and {k_hi:.0f} N/m "
-            f"(every value within {100.0 * view.coarse:g} % so far; refining)"
+            f"(every value within {100.0 * view.coarse:g} %"
+            + (" so far; refining)" if view.source == "computing" else "; not refined further)")
         )
     else:
         line = f"At {name} = {value:g}{beyond}, k_max is about {k_at:.0f} N/m"

@@ -265,7 +265,7 @@ class ZwidthPanel:
         cfg = live_config(self.rt, st)
         # the settings the tab's lookup keys (zwidth_maps.find_map): the result lands there
         settings = map_settings(target, cfg)
-        sweep = MapSweep(target, list(self.values[element]), settings.rel_tol)
+        sweep = MapSweep(target, list(self.values[element]), settings.rel_tol, settings.coarse)
         job_params = {"element": element, "values": sweep.values, "model": target.model,
                       "controller": settings.controller or cfg.controller,
                       "plant": cfg.plant.profile if target.model == cfg.model else "ideal",
@@ -355,13 +355,15 @@ class ZwidthPanel:
         if run_key != self._run_key:
             self._run_key = run_key
             self._key = None
-            band = view.bands() if view is not None else [(v, k, k) for v, k in pts]
+            band = view.bands() if view is not None else sw.known() or [(v, k, k) for v, k in pts]
             at = self.chart.draw(sw.element, band or None, params)
             self._run_at = at
         at = self._run_at
         if not sw.job.cancel_event.is_set():
+            n, coarse = len(sw.values), sw.coarse
+            banded = f"{len(sw.bands)} of {n} values within {coarse:g} %, " if coarse else ""
             text = (
-                f"computing the Z-width map for '{sw.element}' on {sw.model}: "
+                f"computing the Z-width map for '{sw.element}' on {sw.model}: {banded}"
                 f"{len(pts)} of {len(sw.values)} values done, {value:.0f} % of the trials"
             )
             if view is not None and view.coarse and at is not None:

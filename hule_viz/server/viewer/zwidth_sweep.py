@@ -22,12 +22,16 @@ __all__ = ["MapSweep"]
 class MapSweep:
     """One computation: its job, the points found so far and each value's newest bracket."""
 
-    def __init__(self, target: MapTarget, values: list[float], rel_tol: float) -> None:
+    def __init__(
+        self, target: MapTarget, values: list[float], rel_tol: float, coarse: float = 0.0
+    ) -> None:
         self.target = target
         self.element = target.element
         self.values = values
         self.model = target.model
         self.rel_tol = rel_tol
+        self.coarse = 100.0 * coarse if coarse > rel_tol else 0.0
+        """The coarse pass's resolution [%] (0: none)."""
         self.points: list[tuple[float, float]] = []  # (value, k_max) as each search ends
         self.bands: dict[float, tuple[float, float, float]] = {}  # value: (lo, hi, resolution)
         self.version = 0
@@ -64,6 +68,11 @@ class MapSweep:
         self._progress.publish(
             {"element": self.element, "model": self.model, "points": pts, "bands": bands}
         )
+
+    def known(self) -> list[tuple[float, float, float]]:
+        """[(value, lo, hi) [N/m]]: the newest bracket of every value that has one, sorted."""
+        with self._lock:
+            return [(v, lo, hi) for v, (lo, hi, _r) in sorted(self.bands.items())]
 
     def view(self, source: str) -> MapView | None:
         """The map as far as it is known: every value's newest bracket (None before every
