@@ -60,7 +60,7 @@ from hule_viz.sim.trajectory import (
     square_path,
     wall_approach_path,
 )
-from hule_viz.trace import Trace
+from hule_viz.trace import Trace, session_layout
 from hule_viz.verdicts import session_status, summarize
 
 __all__ = ["SCENARIO_GEOMETRY", "Session", "Snapshot", "session_status"]
@@ -135,15 +135,10 @@ class Session:
         self._zero_q = np.zeros(n)
         self._zero_q.flags.writeable = False  # shared by every task-mode reference
         self.trace = Trace(
-            [
-                ("t", 1), ("phase", 1), ("f_c", 1), ("E_c", 1), ("E_meas", 1),
-                ("delta", 1), ("delta_true", 1), ("v", 1), ("a", 1), ("f_damp", 1),
-                ("x", 3), ("x_d", 3), ("e_o", 3), ("f_h", 3), ("tau", n), ("q", n),
-                ("cut", 1), *((name, 1) for name in self._channels.columns),
-            ],
+            [*session_layout(n), *((name, 1) for name in self._channels.columns)],
             capacity=16384,
             max_rows=240_000 if live else 0,
-        )  # fmt: skip
+        )
         ch = self._at = self.trace.channels
         """The row's slice of each channel by name (the scalars first, in this order)."""
         self._cols = (ch["f_c"].start, ch["tau"].start, ch["q"].start)

@@ -16,10 +16,23 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RowCallback", "Trace"]
+__all__ = ["RowCallback", "Trace", "session_layout"]
 
 RowCallback = Callable[[np.ndarray], None]
 """Called with the committed row (the scratch row itself: copy it to keep it)."""
+
+
+def session_layout(n: int) -> list[tuple[str, int]]:
+    """The channels every session records, in their order, for an ``n``-joint device: time
+    [s], phase, the wall's force f_c [N], the energies E_c and E_meas [J] (eq. 27), the
+    measured and the true penetration [m], the wall's velocity [m/s] and acceleration [m/s^2]
+    estimates, the element's force [N], x and x_d [m], the orientation error e_o [rad], f_h [N],
+    tau [N m], q [rad] and the safety layer's ``cut``; a controller's channels follow."""
+    return [
+        ("t", 1), ("phase", 1), ("f_c", 1), ("E_c", 1), ("E_meas", 1),
+        ("delta", 1), ("delta_true", 1), ("v", 1), ("a", 1), ("f_damp", 1),
+        ("x", 3), ("x_d", 3), ("e_o", 3), ("f_h", 3), ("tau", n), ("q", n), ("cut", 1),
+    ]  # fmt: skip
 
 
 class Trace:

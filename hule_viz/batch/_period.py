@@ -49,8 +49,9 @@ from hule_viz.sim._kernels import (
     sensor_chain_into,
     state_bounds,
 )
+from hule_viz.trace import Trace, session_layout
 
-__all__ = ["ROW", "period", "period_parallel"]
+__all__ = ["BATCH_DOF", "ROW", "TRACE_COLUMNS", "period", "period_parallel"]
 
 # status codes (one per trial and call)
 READY = 0
@@ -100,11 +101,28 @@ EST_FILTERED, EST_ACCELEROMETER = range(2)
 
 _N6, _N10, _N16 = 6 * NMAX, 10 * NMAX, 16 * NMAX  # stack work arrays of (6 | 10 | 16, n)
 
-ROW = 37
-"""Trace row width of the 7-DoF session (t, phase, f_c, E_c, E_meas, delta, delta_true, v, a,
-f_damp, x (3), x_d (3), e_o (3), f_h (3), tau (7), q (7), cut); pend[:, ROW] is in_contact.
-The kernel never writes ``cut`` (0): a batched trial's safety cut is found on its rows
-afterwards (:func:`hule_viz.batch.engine.run_sessions`), and the trial ends there."""
+BATCH_DOF = 7
+"""The joints of the device the compiled batch is built for (the trace row's width is a
+constant of its machine code); :func:`hule_viz.batch.support.unsupported_reason` refuses
+others."""
+
+_ROW_TRACE = Trace(session_layout(BATCH_DOF), capacity=1)
+TRACE_COLUMNS: tuple[str, ...] = tuple(_ROW_TRACE.columns)
+"""The session trace's own columns, the ones a batched trial's rows hold."""
+ROW = _ROW_TRACE.width
+"""Trace row width of a :data:`BATCH_DOF` session (:func:`hule_viz.trace.session_layout`);
+pend[:, ROW] is in_contact. The kernel never writes ``cut`` (0): a batched trial's safety cut
+is found on its rows afterwards (:func:`hule_viz.batch.engine.run_sessions`), and the trial
+ends there."""
+_AT = {name: sl.start for name, sl in _ROW_TRACE.channels.items()}
+C_T, C_PHASE, C_FC, C_EC, C_EMEAS = _AT["t"], _AT["phase"], _AT["f_c"], _AT["E_c"], _AT["E_meas"]
+C_DELTA, C_DTRUE, C_V, C_A, C_FDAMP = (
+    _AT["delta"], _AT["delta_true"], _AT["v"], _AT["a"], _AT["f_damp"]
+)  # fmt: skip
+C_X, C_XD, C_EO, C_FH, C_TAU, C_Q = (
+    _AT["x"], _AT["x_d"], _AT["e_o"], _AT["f_h"], _AT["tau"], _AT["q"]
+)  # fmt: skip
+"""Where each channel starts in a trace row (its name in :func:`~hule_viz.trace.session_layout`)."""
 
 
 @njit(cache=True, fastmath=False)
@@ -197,16 +215,16 @@ def _finish(i, qvel, qpos, site_xpos, site_xmat, warn, vadr, ee, pp, wp, ws, ist
     if not np.isfinite(E_c):
         return ENERGY
     row = pend[i]
-    s[S_LASTF] = row[2]
+    s[S_LASTF] = row[C_FC]
     s[S_INC] = row[ROW]
-    row[3] = E_c
-    row[6] = d_next
+    row[C_EC] = E_c
+    row[C_DTRUE] = d_next
     for k in range(3):
-        row[10 + k] = xt[k]
+        row[C_X + k] = xt[k]
     e_o = local1(3)
     orientation_error_into(pend_R[i], site_xmat[i, ee].reshape((3, 3)), e_o)
     for k in range(3):
-        row[16 + k] = e_o[k]
+        row[C_EO + k] = e_o[k]
     r = ist[i, I_NROWS]
     for k in range(ROW):
         rows[i, r, k] = row[k]
@@ -289,13 +307,15 @@ def _trial(  # type: ignore[no-untyped-def]
     # ---- the pending trace row (completed after the physics)
     g = gidx[i]
     row = pend[i]
-    row[0], row[1], row[2] = time[i], 0.0 if g_mode[g] == 0 else 1.0, f_c
-    row[4], row[5], row[7], row[8], row[9] = ws[i, S_EHAT], delta, v, a, f_damp
+    row[C_T], row[C_PHASE], row[C_FC] = time[i], 0.0 if g_mode[g] == 0 else 1.0, f_c
+    row[C_EMEAS], row[C_DELTA], row[C_V], row[C_A], row[C_FDAMP] = (
+        ws[i, S_EHAT], delta, v, a, f_damp
+    )  # fmt: skip
     for k in range(3):
-        row[13 + k] = g_x[g, k]
-        row[19 + k] = f_h[k]
+        row[C_XD + k] = g_x[g, k]
+        row[C_FH + k] = f_h[k]
     for k in range(n):
-        row[22 + n + k] = q[k]
+        row[C_Q + k] = q[k]
     row[ROW] = 1.0 if inside else 0.0
     pend_R[i] = g_R[g]
     # ---- required velocity (eq. 18, 23-24, or the joint regulator)
@@ -447,7 +467,7 @@ def hold(i, tau, qpos, ctrl, act, tau_max, tau_app, lim_qadr, lim_lo, lim_hi, pp
         return TORQUE
     for k in range(n):
         tau_app[i, k] = applied[k]
-        pend[i, 22 + k] = applied[k]
+        pend[i, C_TAU + k] = applied[k]
     if pp[i, P_GUARD] != 0.0:
         dmin = limit_distance(qpos[i], lim_qadr, lim_lo[i], lim_hi[i])
         ist[i, I_WANTLIM] = 0 if dmin > pp[i, P_BAND] else 1

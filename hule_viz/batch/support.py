@@ -1,14 +1,16 @@
 """Which sessions the lockstep batch can step exactly, and which it must leave to the serial path.
 
-The batch re-implements the per-period glue of :meth:`hule_viz.session.Session.step` for one
-configuration family: the VDC controller with its compiled kernels, the wall (elements none,
-damping, mass, tdpa) with an axis-aligned normal, the plant's
-encoders and delay, the force sensor's low-pass, delay and seeded noise, the per-period Stribeck
-friction level, and any device physics that lives inside the MuJoCo model (torque lag,
-transmission compliance, Coulomb friction, cuffs), and the accelerometer estimator with its
-seeded noise and bias: the ``ideal`` and ``able`` plant profiles. A session outside it
-(another controller, the Kalman estimator, friction compensation) runs serially instead, with
-the reason logged.
+The batch's compiled period (:mod:`hule_viz.batch._period`) does the per-period work of
+:meth:`hule_viz.session.Session.step`: the VDC recursion and the kinematics with the session's
+own kernels, the wall, the sensors and the bookkeeping as compiled copies of the session's
+Python (equal to the bit, ``tests/test_batch.py``). It covers one configuration family: the
+VDC controller with its compiled kernels; the wall (elements none, damping, mass, tdpa) with an
+axis-aligned normal; the plant's encoders and delay; the force sensor's low-pass, delay and
+seeded noise; the per-period Stribeck friction level; any device physics that lives inside the
+MuJoCo model (torque lag, transmission compliance, Coulomb friction, cuffs); and the
+accelerometer estimator with its seeded noise and bias: the ``ideal`` and ``able`` plant
+profiles. A session outside it (another controller, the Kalman estimator, friction
+compensation) runs serially instead, with the reason logged.
 
 The check also compares the state attributes of the plant, wall and controller with the ones the
 batch copies in and out: a new attribute (a new filter, a new estimator) makes the batch refuse
@@ -21,16 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from hule_viz.batch._period import BATCH_DOF, TRACE_COLUMNS
 from hule_viz.control.vdc import VdcController
 
-__all__ = ["TRACE_COLUMNS", "unsupported_reason"]
-
-TRACE_COLUMNS: tuple[str, ...] = (
-    "t", "phase", "f_c", "E_c", "E_meas", "delta", "delta_true", "v", "a", "f_damp",
-    "x0", "x1", "x2", "x_d0", "x_d1", "x_d2", "e_o0", "e_o1", "e_o2", "f_h0", "f_h1", "f_h2",
-    *(f"tau{i}" for i in range(7)), *(f"q{i}" for i in range(7)), "cut",
-)  # fmt: skip
-"""The session trace's columns the batch writes (the 7-DoF session's layout)."""
+__all__ = ["unsupported_reason"]
 
 _PLANT_ATTRS = frozenset((
     "_K_grip", "_acc", "_accel", "_act", "_alpha", "_comp", "_comp_b", "_comp_c", "_ctrl",
@@ -104,7 +100,7 @@ def unsupported_reason(session: Any) -> str:
     if session.record_channels and tuple(session.trace.columns) != TRACE_COLUMNS:
         return "controller trace channels (build sweep sessions with Session(channels=False))"
     if tuple(session.trace.columns) != TRACE_COLUMNS:
-        return "a trace layout other than the 7-DoF session's"
-    if session.robot.n != 7:
-        return "not the 7-DoF device"
+        return f"a trace layout other than the {BATCH_DOF}-joint session's"
+    if session.robot.n != BATCH_DOF:
+        return f"not a {BATCH_DOF}-joint device"
     return ""

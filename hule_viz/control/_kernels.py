@@ -34,7 +34,8 @@ from hule_viz.control._kernels_linalg import (
 )
 
 __all__ = [
-    "AVAILABLE", "KIN_COLS", "impedance_task",
+    "AVAILABLE", "KIN_COLS", "K_DJ", "K_F", "K_J", "K_P", "K_QD", "K_QDR", "K_R", "K_TAU",
+    "impedance_task",
     "log3", "min_norm_correction", "nal_taylor_step", "orientation_error", "phi_from_factor",
     "solve_spd6", "vdc_forces", "vdc_forces_cut", "vdc_forces_into", "vdc_step", "vdc_step_cut",
     "vdc_step_into", "vdc_task_velocity", "vdc_task_velocity_into", "vdc_torques",
@@ -191,10 +192,12 @@ def vdc_forces_into(  # type: ignore[no-untyped-def]
         tau[i] = acc
 
 
-KIN_COLS = 33
-"""Columns of the per-step buffer ``kin`` (n, 33), one row per link i: R_WB (9, row-major),
+K_R, K_P, K_J, K_DJ, K_F, K_QD, K_QDR, K_TAU = 0, 9, 12, 18, 24, 30, 31, 32
+"""Where each quantity starts in a row i of the per-step buffer ``kin``: R_WB (9, row-major),
 p (3), the world Jacobian column J_i (6), its derivative (6), the required cut wrench
-^{B_i}F_r (6, world about the origin), qd_i, qd_r,i, tau_i."""
+^{B_i}F_r (6, world about the origin), qd_i, qd_r,i and tau_i."""
+KIN_COLS = K_TAU + 1
+"""Columns of ``kin`` (n, KIN_COLS), one row per link."""
 
 
 @njit(cache=True, fastmath=False)
@@ -203,13 +206,13 @@ def _keep(R, p, Jw, dJw, qd, qd_r, kin):  # type: ignore[no-untyped-def]
     for i in range(n):
         for a in range(3):
             for b in range(3):
-                kin[i, 3 * a + b] = R[i, a, b]
-            kin[i, 9 + a] = p[i, a]
+                kin[i, K_R + 3 * a + b] = R[i, a, b]
+            kin[i, K_P + a] = p[i, a]
         for k in range(6):
-            kin[i, 12 + k] = Jw[k, i]
-            kin[i, 18 + k] = dJw[k, i]
-        kin[i, 30] = qd[i]
-        kin[i, 31] = qd_r[i]
+            kin[i, K_J + k] = Jw[k, i]
+            kin[i, K_DJ + k] = dJw[k, i]
+        kin[i, K_QD] = qd[i]
+        kin[i, K_QDR] = qd_r[i]
 
 
 @njit(cache=True, fastmath=False)
@@ -260,7 +263,7 @@ def vdc_step_into(  # type: ignore[no-untyped-def]
     if kin.shape[0] > 0:
         _keep(R, p, Jw, dJw, qd, qd_r, kin)
     vdc_forces_into(
-        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, 24:30],
+        Jw, dJw, R, p, qd, qd_r, qdd_r, phi, int_eV, K_D, K_I, f_d, x_ee, g0, kin[:, K_F : K_F + 6],
         e_V, s_B, tau_a_r,
     )  # fmt: skip
 
@@ -358,7 +361,7 @@ def vdc_torques_into(  # type: ignore[no-untyped-def]
         e_a[i] = e
         tau[i] = (I_m_hat[i] * qdd_r[i] + k_d * e + k_I * int_ea[i]) + tau_a_r[i]
         if keep:
-            kin[i, 32] = tau[i]
+            kin[i, K_TAU] = tau[i]
         s_a[i, 6] = qdd_r[i] * e
         int_ea[i] += e * T
         for k in range(6):

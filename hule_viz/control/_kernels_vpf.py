@@ -36,6 +36,14 @@ import numpy as np
 
 from hule_viz._jit import njit
 from hule_viz.control._kernels import (
+    K_DJ,
+    K_F,
+    K_J,
+    K_P,
+    K_QD,
+    K_QDR,
+    K_R,
+    K_TAU,
     KIN_COLS,
     vdc_forces_cut,
     vdc_step_cut,
@@ -120,11 +128,10 @@ def vdc_channels(  # type: ignore[no-untyped-def]
     holds the true chain's accelerations qdd (n,) and actual cut wrenches F (n, 6).
     """
     n = kin.shape[0]
-    # kin columns: R 0:9, p 9:12, J 12:18, dJ 18:24, F_r 24:30, qd 30, qd_r 31, tau 32
-    F_r = kin[:, 24:30]
-    qd = kin[:, 30]
-    qd_r = kin[:, 31]
-    tau = kin[:, 32]
+    F_r = kin[:, K_F : K_F + 6]
+    qd = kin[:, K_QD]
+    qd_r = kin[:, K_QDR]
+    tau = kin[:, K_TAU]
     I_m = body[:, 0]
     mass = body[:, 1]
     com = body[:, 2:5]
@@ -177,25 +184,25 @@ def vdc_channels(  # type: ignore[no-untyped-def]
         # the true link in world axes: centre of mass and its rotational inertia
         for a in range(3):
             cw[a] = (
-                kin[j, 9 + a]
-                + kin[j, 3 * a + 0] * com[j, 0]
-                + kin[j, 3 * a + 1] * com[j, 1]
-                + kin[j, 3 * a + 2] * com[j, 2]
+                kin[j, K_P + a]
+                + kin[j, K_R + 3 * a + 0] * com[j, 0]
+                + kin[j, K_R + 3 * a + 1] * com[j, 1]
+                + kin[j, K_R + 3 * a + 2] * com[j, 2]
             )
         for a in range(3):
             for c in range(3):
                 acc = 0.0
                 for k in range(3):
-                    acc += kin[j, 3 * a + k] * (
-                        body[j, 5 + 3 * k] * kin[j, 3 * c]
-                        + body[j, 6 + 3 * k] * kin[j, 3 * c + 1]
-                        + body[j, 7 + 3 * k] * kin[j, 3 * c + 2]
+                    acc += kin[j, K_R + 3 * a + k] * (
+                        body[j, 5 + 3 * k] * kin[j, K_R + 3 * c]
+                        + body[j, 6 + 3 * k] * kin[j, K_R + 3 * c + 1]
+                        + body[j, 7 + 3 * k] * kin[j, K_R + 3 * c + 2]
                     )
                 Icw[a, c] = acc
         _spatial_inertia(mass[j], cw, Icw, Iw[j])
         for k in range(6):
-            V[k] += kin[j, 12 + k] * qd[j]
-            A0[k] += kin[j, 18 + k] * qd[j]
+            V[k] += kin[j, K_J + k] * qd[j]
+            A0[k] += kin[j, K_DJ + k] * qd[j]
         # bias wrench at qdd = 0: I (A0 + G) + V x* I V
         for a in range(6):
             acc = 0.0
@@ -226,18 +233,18 @@ def vdc_channels(  # type: ignore[no-untyped-def]
         for a in range(6):
             acc = 0.0
             for c in range(6):
-                acc += Ic[a, c] * kin[i, 12 + c]
+                acc += Ic[a, c] * kin[i, K_J + c]
             IcJ[a] = acc
         for k in range(i + 1):
             acc = 0.0
             for a in range(6):
-                acc += kin[k, 12 + a] * IcJ[a]
+                acc += kin[k, K_J + a] * IcJ[a]
             M[i, k] = acc
             M[k, i] = acc
         M[i, i] += I_m[i]
         acc = 0.0
         for a in range(6):
-            acc += kin[i, 12 + a] * Bcut[i, a]
+            acc += kin[i, K_J + a] * Bcut[i, a]
         rhs[i] = tau[i] - acc
     if not cholesky_solve_into(M, rhs, qdd, Lc, y):  # M is positive definite: never
         for i in range(n):
@@ -245,7 +252,7 @@ def vdc_channels(  # type: ignore[no-untyped-def]
     # actual cut wrenches F_i = Bcut_i + sum_{j>=i} I_j a_j, a_j = sum_{k<=j} J_k qdd_k
     for j in range(n):
         for k in range(6):
-            acc_w[k] += kin[j, 12 + k] * qdd[j]
+            acc_w[k] += kin[j, K_J + k] * qdd[j]
         for a in range(6):
             acc = 0.0
             for k in range(6):
@@ -258,7 +265,7 @@ def vdc_channels(  # type: ignore[no-untyped-def]
     # the flows: e_V of link i about the origin is sum_{k<=i} J_k (qd_r - qd)_k
     for i in range(n):
         for k in range(6):
-            ew[k] += kin[i, 12 + k] * (qd_r[i] - qd[i])
+            ew[k] += kin[i, K_J + k] * (qd_r[i] - qd[i])
         acc = 0.0
         for k in range(6):
             acc += ew[k] * (F_r[i, k] - F[i, k])

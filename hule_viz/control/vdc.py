@@ -48,6 +48,7 @@ import numpy as np
 import pinocchio as pin
 
 from hule_viz.control import _kernels, _kernels_vpf
+from hule_viz.control._kernels import K_DJ, K_F, K_J, K_P, K_QD, K_QDR, K_R, K_TAU
 from hule_viz.control.base import Measurement
 from hule_viz.control.kinematics import chain_of
 from hule_viz.control.nal import NaturalAdaptation, bregman_logdet_batch, phi_to_L_batch
@@ -290,15 +291,16 @@ class VdcController:
             p = np.array([d.oMi[j].translation for j in self._jids])  # (n, 3)
             tau_a_r, e_V, s_B = self._forces_numpy(d.J, d.dJ, R, p, qd, qd_r, qdd_r, f_d, x_ee)
             kin = tel.kin
-            kin[:, :9], kin[:, 9:12] = R.reshape(-1, 9), p
-            kin[:, 12:18], kin[:, 18:24], kin[:, 30], kin[:, 31] = d.J.T, d.dJ.T, qd, qd_r
+            kin[:, K_R : K_R + 9], kin[:, K_P : K_P + 3] = R.reshape(-1, 9), p
+            kin[:, K_J : K_J + 6], kin[:, K_DJ : K_DJ + 6] = d.J.T, d.dJ.T
+            kin[:, K_QD], kin[:, K_QDR] = qd, qd_r
         e_a = qd_r - qd
         W_a = qdd_r[:, None] * _Z_WEIGHTS  # (n, 10), eq. 16
         I_m_hat = self.act.phi @ _Z_WEIGHTS
         tau_star = I_m_hat * qdd_r + self.k_d * e_a + self.k_I * self.int_ea
         self.e_V, self.e_a = e_V, e_a
         tau = tau_star + tau_a_r
-        tel.kin[:, 32] = tau
+        tel.kin[:, K_TAU] = tau
         return tau, s_B, W_a * e_a[:, None]
 
     def _forces_numpy(
@@ -332,7 +334,7 @@ class VdcController:
         Fw = np.einsum("nji,nj->ni", Xinv, F_star)  # body wrenches -> world, about the origin
         tip = np.concatenate([f_d[:3], f_d[3:] + pin.skew(x_ee) @ f_d[:3]])
         F_cut = np.cumsum(Fw[::-1], axis=0)[::-1] + tip  # wrench at cut i: links i..n + tip
-        self._tel.kin[:, 24:30] = F_cut
+        self._tel.kin[:, K_F : K_F + 6] = F_cut
         tau_a_r = np.einsum("in,ni->n", Jw, F_cut)  # kappa_i^T ^{B_i}F_r
         return tau_a_r, e_V, np.einsum("nij,ni->nj", W, e_V)
 
@@ -394,7 +396,7 @@ class VdcController:
         out = np.zeros(2 * n + 2)
         zero = np.zeros(6)
         kin = t.kin.copy()
-        kin[:, 30], kin[:, 31], kin[:, 32] = qd, qd_r, tau
+        kin[:, K_QD], kin[:, K_QDR], kin[:, K_TAU] = qd, qd_r, tau
         ws = np.zeros_like(t.ws)
         _kernels_vpf.vdc_channels(
             kin, t.body, -np.asarray(f, dtype=float), zero, np.asarray(f_d, dtype=float),
