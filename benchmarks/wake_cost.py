@@ -2,6 +2,7 @@
 
     python benchmarks/wake_cost.py                 # able, 2000 steps per case
     python benchmarks/wake_cost.py --plant ideal --steps 5000
+    python benchmarks/wake_cost.py --sessions 3   # + three sessions stepped per wake
 
 The live loop sleeps until each 1 ms tick is due and then steps the session
 (:mod:`hule_viz.server.runtime.loop`). On a machine whose idle CPU is taken away while it sleeps
@@ -10,7 +11,9 @@ costs more than the same step run back to back. This prints, for one session, th
 time [us] back to back, after a sleep of ``--gap`` ms before each step, and after the same
 sleep before each batch of ``--batch`` steps (the mean per step), in interleaved rounds, with
 the load average; and the same for a bare arithmetic loop of about the step's length (the
-machine's own wake-up cost, without the simulation).
+machine's own wake-up cost, without the simulation). With ``--sessions N`` (N > 1) it also
+steps N sessions one after another after each sleep, as one loop serving N sandboxes would,
+and prints the first session's step and the others' apart.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--gap", type=float, default=0.8, help="sleep before a step [ms]")
     ap.add_argument("--batch", type=int, default=4, help="steps per wake in the batched case")
+    ap.add_argument("--sessions", type=int, default=1, help="sessions stepped per wake (> 1)")
     a = ap.parse_args(argv)
 
     from hule_viz import Session, SessionConfig
@@ -47,15 +51,20 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg = SessionConfig()
     cfg.plant = make_plant_config(a.plant)
-    s = Session(cfg.validate(), live=True)
+    sessions = [Session(cfg.validate(), live=True) for _ in range(max(1, a.sessions))]
+    s = sessions[0]
+
+    def step_of(x: Session) -> None:
+        x.step()
+        if x.plant.time >= x.t_end - 0.01:
+            x.reset()
 
     def step() -> None:
-        s.step()
-        if s.plant.time >= s.t_end - 0.01:
-            s.reset()
+        step_of(s)
 
-    for _ in range(500):
-        step()
+    for x in sessions:
+        for _ in range(500):
+            step_of(x)
     gap = a.gap * 1e-3
     cases: dict[str, list[float]] = {"back to back": [], f"after {a.gap:g} ms": [],
                                      f"{a.batch} per wake": [], "bare, back to back": [],
@@ -82,6 +91,20 @@ def main(argv: list[str] | None = None) -> int:
                 step()
             ts.append((perf() - t0) / a.batch)
         cases[f"{a.batch} per wake"].append(statistics.median(ts))
+        if len(sessions) > 1:
+            first, others = [], []
+            for _ in range(a.steps // len(sessions)):
+                time.sleep(gap)
+                for j, x in enumerate(sessions):
+                    t0 = perf()
+                    step_of(x)
+                    (first if j == 0 else others).append(perf() - t0)
+            cases.setdefault(f"{len(sessions)} sessions: the first", []).append(
+                statistics.median(first)
+            )
+            cases.setdefault(f"{len(sessions)} sessions: the others", []).append(
+                statistics.median(others)
+            )
     print(f"{a.plant} plant, {a.steps} steps per case x {a.rounds} interleaved rounds")
     for name, meds in cases.items():
         us = sorted(1e6 * m for m in meds)
