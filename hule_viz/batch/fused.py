@@ -1,15 +1,15 @@
 """Many control periods in one compiled call: the period kernel and MuJoCo's C API together.
 
-The thread-pool engine (``mujoco.batch.Batch``) pays a Python round trip per control period:
-the reference, the kernel's dispatch, the batch call and the bookkeeping around them cost about
-100 us per period whatever the batch size, more than the physics of two trials. Here the loop
-over periods runs inside numba: per period it calls :func:`.._period.period` (each trial's
-kernel, the same numbers), then ``mj_step`` ``substeps`` times and ``mj_kinematics``
-on the session's own ``mjModel`` / ``mjData`` through their C addresses, exactly the calls of
-``Plant.advance`` (``mujoco.mj_step(m, d, nstep=substeps)``, ``mujoco.mj_kinematics``) in the
-same order, so a fused trial equals a serial one to the bit (``tests/test_batch.py``). The
-loop returns to Python for everything rare (an event code of the kernel, a joint-limit switch,
-a reference it has no row for, a full row buffer); :mod:`.engine` handles it as before.
+The thread-pool engine (``mujoco.batch.Batch``) pays a Python round trip per control period
+(the reference, the kernel's dispatch, the batch call and the bookkeeping around them) whatever
+the batch size. Here the loop over periods runs inside numba. Per period it calls
+:func:`.._period.period` (each trial's kernel, the same numbers), then ``mj_step``
+``substeps`` times and ``mj_kinematics`` on the session's own ``mjModel`` / ``mjData``
+through their C addresses: exactly the calls of ``Plant.advance``
+(``mujoco.mj_step(m, d, nstep=substeps)``, ``mujoco.mj_kinematics``) in the same order, so a
+fused trial equals a serial one to the bit (``tests/test_batch.py``). The loop returns to
+Python for everything rare (an event code of the kernel, a joint-limit switch, a reference it
+has no row for, a full row buffer), which :mod:`.engine` handles.
 
 MuJoCo's C functions report errors through ``mju_error``, which the Python bindings turn into
 exceptions and a direct call cannot; :func:`model_ok` therefore admits only models in which

@@ -55,7 +55,7 @@ def chain_kinematics_into(sn, cn, qd, place_R, place_p, axes, R, p, Jw, dJw):  #
     """:func:`chain_kinematics` from sin q and cos q (n,) into R, p, Jw and dJw (rows or
     columns i < n written)."""
     n = qd.shape[0]
-    # 3x3 products written out: numba's @ calls BLAS, ~1 us per call at this size
+    # 3x3 products written out (numba's @ would call BLAS for each of these small products)
     A = local2(3, 3)
     Rot = local2(3, 3)
     a = local1(3)
