@@ -69,8 +69,8 @@ _lock = threading.Lock()
 _callbacks: dict[int | None, Any] = {}
 """The callbacks built, by the address of the one each chains (kept alive: MuJoCo holds only
 their addresses)."""
-_installed: int | None = None
-"""The address of the callback :func:`install` last set."""
+_installed: tuple[int | None, Any] = (None, None)
+"""The address and the object of the callback :func:`install` last set."""
 
 
 class CallbackError(HuleVizError, RuntimeError):
@@ -225,23 +225,21 @@ def install() -> None:
     global _installed
     with _lock:
         here = _c_address(mujoco.get_mjcb_passive())
-        if here is not None and here == _installed:
+        if here is not None and here == _installed[0]:
             return
         cb = _callbacks.get(here)
         if cb is None:
             cb = _callbacks[here] = _build(offsets(), here)
             log.debug("friction callback built (chained: %s)", here is not None)
         mujoco.set_mjcb_passive(_pointer(cb))
-        _installed = _c_address(mujoco.get_mjcb_passive())
+        _installed = (_c_address(mujoco.get_mjcb_passive()), cb)
 
 
 def callback() -> Any:
     """The friction callback that MuJoCo's ``mjcb_passive`` holds (a numba ``CFunc``, or a
     ctypes function without numba), or None if it is not installed or was replaced since."""
     here = _c_address(mujoco.get_mjcb_passive())
-    if here is None or here != _installed:
-        return None
-    return next(cb for cb in _callbacks.values() if _c_address(_pointer(cb)) == here)
+    return _installed[1] if here is not None and here == _installed[0] else None
 
 
 def _pointer(cb: Any) -> Any:

@@ -364,7 +364,7 @@ class Plant:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
         self._guard_limits()
-        t0 = self.d.time
+        t0 = self.d.time if self._fric.size else 0.0  # the friction's check below
         mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
         if self._fric.size and not friction.ran_since(self.d, t0):
             raise Divergence(

@@ -27,6 +27,7 @@ __all__ = [
     "MapTarget",
     "MapView",
     "band_of_result",
+    "bracket_of",
     "curve_of_result",
     "find_map",
     "has_energy_setting",
@@ -70,20 +71,25 @@ def curve_of_result(data: Any, element: str, model: str) -> Curve | None:
     return sorted(pts) or None
 
 
+def bracket_of(point: Any) -> tuple[float, float, float] | None:
+    """(value, lo, hi) [N/m] of one point of a ``hule-viz zwidth --json`` result: its k_max and
+    the bracket's top (hi = lo where no k_e above was verified not passive: a capped search);
+    None for a point without a finite k_max."""
+    try:
+        value, lo = float(point["value"]), float(point["k_max"])
+        hi = (point.get("k_max_bracket") or [None, None])[1]
+        hi = lo if hi is None else float(hi)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (math.isfinite(value) and math.isfinite(lo) and math.isfinite(hi)):
+        return None
+    return value, lo, max(lo, hi)
+
+
 def band_of_result(data: Any) -> Band:
-    """Each point's bracket of k_max [(value, lo, hi) [N/m]] of a ``hule-viz zwidth --json``
-    result, sorted (hi = lo where no k_e above was verified not passive: a capped search)."""
-    out = []
-    for p in data.get("points", []) if isinstance(data, dict) else []:
-        try:
-            value, lo = float(p["value"]), float(p["k_max"])
-            hi = (p.get("k_max_bracket") or [None, None])[1]
-            hi = lo if hi is None else float(hi)
-        except (KeyError, TypeError, ValueError):
-            continue
-        if math.isfinite(value) and math.isfinite(lo) and math.isfinite(hi):
-            out.append((value, lo, max(lo, hi)))
-    return sorted(out)
+    """Each point's :func:`bracket_of` of a ``hule-viz zwidth --json`` result, sorted."""
+    points = data.get("points", []) if isinstance(data, dict) else []
+    return sorted(b for b in map(bracket_of, points) if b is not None)
 
 
 def has_energy_setting() -> bool:

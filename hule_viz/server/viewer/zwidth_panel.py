@@ -350,14 +350,12 @@ class ZwidthPanel:
         pts = sorted(sw.points)
         params = st["params"]
         view = sw.view("computing")
-        at = None
         run_key = (sw.version, sw.element, params["k_e"], params[ELEMENT_AXIS[sw.element][0]])
         if run_key != self._run_key:
             self._run_key = run_key
             self._key = None
-            band = view.bands() if view is not None else sw.known() or [(v, k, k) for v, k in pts]
-            at = self.chart.draw(sw.element, band or None, params)
-            self._run_at = at
+            band = view.bands() if view is not None else sw.known()  # a cache hit's too
+            self._run_at = self.chart.draw(sw.element, band or None, params)
         at = self._run_at
         if not sw.job.cancel_event.is_set():
             n, coarse = len(sw.values), sw.coarse

@@ -14,7 +14,7 @@ import threading
 from typing import Any
 
 from hule_viz.server.jobs import Job, JobProgress
-from hule_viz.server.viewer.zwidth_maps import MapTarget, MapView, band_of_result
+from hule_viz.server.viewer.zwidth_maps import MapTarget, MapView, bracket_of
 
 __all__ = ["MapSweep"]
 
@@ -50,9 +50,9 @@ class MapSweep:
 
     def on_band(self, point: dict[str, Any]) -> None:
         """A value's bracket reached a pass's resolution (coarse, then final): keep it."""
-        band = band_of_result({"points": [point]})
-        if band:
-            value, lo, hi = band[0]
+        bracket = bracket_of(point)
+        if bracket is not None:
+            value, lo, hi = bracket
             with self._lock:
                 self.bands[value] = (lo, hi, float(point.get("resolution") or self.rel_tol))
                 self.version += 1
@@ -69,19 +69,21 @@ class MapSweep:
             {"element": self.element, "model": self.model, "points": pts, "bands": bands}
         )
 
+    def _brackets(self) -> list[tuple[float, tuple[float, float, float]]]:
+        with self._lock:
+            return sorted(self.bands.items())
+
     def known(self) -> list[tuple[float, float, float]]:
         """[(value, lo, hi) [N/m]]: the newest bracket of every value that has one, sorted."""
-        with self._lock:
-            return [(v, lo, hi) for v, (lo, hi, _r) in sorted(self.bands.items())]
+        return [(v, lo, hi) for v, (lo, hi, _r) in self._brackets()]
 
     def view(self, source: str) -> MapView | None:
         """The map as far as it is known: every value's newest bracket (None before every
         value has one); ``coarse`` set while any value is still at a coarser resolution."""
-        with self._lock:
-            bands = sorted(self.bands.items())
-        if len(bands) < len(self.values):
+        items = self._brackets()
+        if len(items) < len(self.values):
             return None
-        band = [(v, lo, hi) for v, (lo, hi, _r) in bands]
-        coarse = max(r for _v, (_lo, _hi, r) in bands)
+        band = [(v, lo, hi) for v, (lo, hi, _r) in items]
+        coarse = max(r for _v, (_lo, _hi, r) in items)
         curve = [(v, lo) for v, lo, _hi in band]
         return MapView(curve, source, band, coarse if coarse > self.rel_tol else None)
