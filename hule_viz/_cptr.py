@@ -1,16 +1,16 @@
 """Raw C pointers in compiled code: numba intrinsics from an int64 address to a typed pointer,
 and from a ``void*`` to its address.
 
-For compiled code that reads MuJoCo's own structs: the lockstep engine's direct ``mj_step``
-calls (:mod:`hule_viz.batch.fused`) and the friction callback inside MuJoCo's step
-(:mod:`hule_viz.sim.friction`). ``AVAILABLE`` is False without numba (nothing is defined then).
+For compiled code that calls MuJoCo's C functions on the arrays of its bindings
+(:mod:`hule_viz.sim.mjc`): the plant's and the lockstep engine's direct ``mj_step`` calls.
+``AVAILABLE`` is False without numba (nothing is defined then).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["AVAILABLE", "address", "as_f64", "as_i32", "as_i64", "as_intrinsic"]
+__all__ = ["AVAILABLE", "as_f64", "as_i32", "as_intrinsic"]
 
 try:  # pragma: no branch - numba is a declared dependency
     from llvmlite import ir
@@ -48,17 +48,3 @@ if AVAILABLE:
     """``as_f64(addr)``: the int64 address as a ``double*``."""
     as_i32 = _typed_pointer(types.int32, ir.IntType(32))
     """``as_i32(addr)``: the int64 address as an ``int*``."""
-    as_i64 = _typed_pointer(types.int64, ir.IntType(64))
-    """``as_i64(addr)``: the int64 address as an ``int64_t*`` (a pointer field read as a
-    number)."""
-
-    @as_intrinsic
-    def address(typingctx, p):  # type: ignore[no-untyped-def]
-        """``address(p)``: a ``void*`` (a ``cfunc``'s argument) as its int64 address."""
-        if not isinstance(p, types.RawPointer):
-            return None
-
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            return builder.ptrtoint(args[0], ir.IntType(64))
-
-        return types.int64(p), codegen

@@ -112,6 +112,8 @@ def test_grid_batched_equals_serial_bit_for_bit(grid_runs) -> None:
         assert (a.diverged, a.reason) == (b.diverged, b.reason), spec
         assert (a.safety_cut, a.cut_row) == (b.safety_cut, b.cut_row), spec
         assert judge(a) == judge(b), spec
+        # the running extremes of the measured energy and penetration (the light's verdict)
+        assert (a.E_meas_min, a.delta_meas_peak) == (b.E_meas_min, b.delta_meas_peak), spec
         if a.safety_cut is not None:
             # the batch finds a cut on the trial's rows afterwards: its rows end at the cut as
             # the serial trial's do, its end state is not the serial one (it ran on)
@@ -121,6 +123,14 @@ def test_grid_batched_equals_serial_bit_for_bit(grid_runs) -> None:
         assert np.array_equal(a.plant.d.qpos, b.plant.d.qpos), spec
         assert np.array_equal(a.controller.rb.phi, b.controller.rb.phi), spec
         assert a.plant.time == b.plant.time, spec
+
+
+def test_the_grid_reaches_the_wall_and_its_measured_extremes(grid_runs) -> None:
+    """The check above compares extremes that moved: every trial that did not diverge on its
+    way (one is made to, by its speed bound) pressed into the wall."""
+    _, batched, _ = grid_runs
+    assert all(b.delta_meas_peak > 0.0 for b in batched if not b.diverged)
+    assert any(b.E_meas_min < 0.0 for b in batched)
 
 
 def test_grid_verdicts_equal_and_cover_the_paths(grid_runs) -> None:
@@ -192,10 +202,15 @@ def test_able_plant_batched_equals_serial(mode: str) -> None:
     assert p.cfg.f_stiction > p.cfg.f_coulomb and p.cfg.fs_noise > 0.0
     assert p.cfg.delay > 0 and not p.cfg.rigid
     assert w.estimator == "accelerometer" and w.plant.accel_noise > 0.0
-    # threads mode: the kernel's trials on two numba threads, the same numbers
+    # the thread pool steps MuJoCo's substeps in C, with no room for the friction between
+    # them: friction sessions asked of it run serially, saying why
     outcomes = run_sessions(batched, threads=2, kernel_threads=1 if mode == "fused" else 2,
                             mode=mode)  # fmt: skip
-    assert all(o.batched for o in outcomes), [o.fallback for o in outcomes]
+    if mode == "fused":
+        assert all(o.batched for o in outcomes), [o.fallback for o in outcomes]
+    else:
+        assert not any(o.batched for o in outcomes)
+        assert all("friction between the physics steps" in o.fallback for o in outcomes)
     for a, b in zip(serial, batched, strict=True):
         assert len(a.trace) == len(b.trace) == 300
         assert np.array_equal(a.trace.table(), b.trace.table())

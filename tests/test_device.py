@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import mujoco
@@ -55,7 +56,7 @@ def test_able_plant_has_rotors_lag_cuffs_and_friction() -> None:
     # the armature moved from the compliant links to their rotors
     assert np.all(p.m.dof_armature[p.device.link_vadr[rotors]] == 0.0)
     np.testing.assert_allclose(p.m.dof_armature[p.device.motor_vadr], robot.armature)
-    # friction is LuGre, computed in MuJoCo's step: no dry-friction constraint rows
+    # friction is LuGre, applied before each physics step: no dry-friction constraint rows
     np.testing.assert_array_equal(p.m.dof_frictionloss, 0.0)
     assert p.m.nuserdata == friction.size(robot.n)
     f_s = max(cfg.f_coulomb, cfg.f_stiction) * np.asarray(robot.tau_max)
@@ -103,27 +104,32 @@ def test_a_held_joint_stays_within_a_few_presliding_displacements() -> None:
 
 
 def test_the_bristle_state_travels_with_a_copy_and_an_extra_forward_changes_nothing() -> None:
-    """z lives in the data (a copy carries it); the callback advances it once per new time, so
+    """The deflections z live in the data (userdata): a deep copy continues identically, and
     an ``mj_forward`` between two steps (a viewer's, an API query's) leaves the run as it is."""
-    import copy
-
     p = paddle_plant(f_coulomb=0.5 / 1000.0)
     push(p, 0.3, 0.05)
     q = copy.deepcopy(p)
-    mujoco.mj_forward(p.m, p.d)
     z = p.d.userdata.copy()
-    mujoco.mj_forward(p.m, p.d)  # no time has passed since: the bristles do not move
+    mujoco.mj_forward(p.m, p.d)
     np.testing.assert_array_equal(p.d.userdata, z)
+    r = copy.deepcopy(p)
+    friction.apply(r.d.userdata, r.d.qvel, r.d.qfrc_applied, r.d.time)  # z to the present
+    z = r.d.userdata.copy()
+    friction.apply(r.d.userdata, r.d.qvel, r.d.qfrc_applied, r.d.time)  # no time since
+    np.testing.assert_array_equal(r.d.userdata, z)
     push(p, 0.8, 0.05)
     push(q, 0.8, 0.05)
     np.testing.assert_array_equal(p.d.qpos, q.d.qpos)
     np.testing.assert_array_equal(p.d.userdata, q.d.userdata)
 
 
-def test_the_friction_callback_leaves_other_models_alone() -> None:
-    """MuJoCo's passive callback is process-wide: data without the magic number is untouched."""
-    paddle_plant(f_coulomb=0.01)  # installs the callback
-    assert mujoco.get_mjcb_passive() is not None
+def test_the_friction_sets_no_mujoco_callback_and_acts_on_its_own_data_alone() -> None:
+    """The friction is an applied force of the plant's own data, written before each physics
+    step: MuJoCo's process-wide callbacks stay unset, and another model steps as without it."""
+    p = paddle_plant(f_coulomb=0.01)
+    push(p, 0.3, 0.05)
+    assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
+    assert p.d.qfrc_applied[0] != 0.0  # the bristles hold the push
     xml = (
         "<mujoco><size nuserdata='60'/><worldbody><body><joint type='slide' damping='1'/>"
         "<geom size='.1' mass='1'/></body></worldbody></mujoco>"
@@ -132,8 +138,8 @@ def test_the_friction_callback_leaves_other_models_alone() -> None:
     d = mujoco.MjData(m)
     d.userdata[:] = 1.0
     d.qvel[0] = 1.0
-    mujoco.mj_forward(m, d)
-    assert d.qfrc_passive[0] == -1.0  # the joint damping alone
+    mujoco.mj_step(m, d)
+    assert d.qfrc_passive[0] == -1.0 and d.qfrc_applied[0] == 0.0  # the joint damping alone
     np.testing.assert_array_equal(d.userdata, 1.0)
 
 

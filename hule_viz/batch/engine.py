@@ -61,7 +61,7 @@ from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.control.regressor import G0
 from hule_viz.sim.plant import Divergence
 
-__all__ = ["BatchOutcome", "append_rows", "run_sessions"]
+__all__ = ["BatchOutcome", "append_rows", "measured_after", "run_sessions"]
 
 log = logging.getLogger(__name__)
 
@@ -128,10 +128,7 @@ def run_sessions(
                 continue
             except (AttributeError, ValueError) as exc:  # e.g. a chain the batch cannot map
                 why = str(exc)
-        log.info("session %d runs serially: %s", i, why)
-        t0, c0 = time.perf_counter(), time.process_time()
-        _run_serial(s)
-        out[i] = BatchOutcome(False, why, time.perf_counter() - t0, time.process_time() - c0)
+        out[i] = _serial_outcome(s, why)
     if mode not in ("auto", "fused", "threads"):
         raise ValueError(f"mode must be auto, fused or threads; got {mode!r}")
     for idx in groups.values():
@@ -140,19 +137,21 @@ def run_sessions(
         why_not = fused_reason(members, kernel_threads) if mode != "threads" else "asked"
         if mode == "fused" and why_not:
             raise ValueError(f"the fused mode cannot run these sessions: {why_not}")
+        if why_not and members[0].plant._fric.size:  # the thread pool steps substeps in C
+            why = f"friction between the physics steps runs in the fused mode only ({why_not})"
+            for i in idx:
+                out[i] = _serial_outcome(sessions[i], why)
+            continue
         try:
             start = [len(m.trace) for m in members]
             lk = _Lockstep(members, threads or os.cpu_count() or 1, chunk, not why_not)
             lk.run(kernel_threads)
             for m, n0 in zip(members, start, strict=True):
                 safety_after(m, n0)
+                measured_after(m, n0)
         except ValueError as exc:  # the kinematic chain is not one the batch can map
-            log.info("sessions %s run serially: %s", idx, exc)
             for i in idx:
-                t1, c1 = time.perf_counter(), time.process_time()
-                _run_serial(sessions[i])
-                out[i] = BatchOutcome(False, str(exc), time.perf_counter() - t1,
-                                      time.process_time() - c1)  # fmt: skip
+                out[i] = _serial_outcome(sessions[i], str(exc))
             continue
         wall, cpu = (time.perf_counter() - t0) / len(idx), (time.process_time() - c0) / len(idx)
         for i in idx:
@@ -178,9 +177,32 @@ def safety_after(session: Any, n0: int) -> None:
     session.cut(float(rows[k, 0]), why)
 
 
+def measured_after(session: Any, n0: int) -> None:
+    """The running extremes ``Session.step`` keeps per period (the lowest measured energy
+    ``E_meas_min`` [J], the deepest measured penetration in contact ``delta_meas_peak`` [m]),
+    over the rows a batched trial kept from row ``n0`` on."""
+    tr = session.trace
+    if len(tr) <= n0:
+        return
+    table = tr.table()
+    E_meas = table[n0:, tr.channels["E_meas"]].ravel()
+    session.E_meas_min = min(session.E_meas_min, float(E_meas.min()))
+    if session.wall.enabled:  # in contact: the measured penetration > 0
+        delta = float(table[n0:, tr.channels["delta"]].max())
+        session.delta_meas_peak = max(session.delta_meas_peak, delta)
+
+
 def append_rows(trace: Any, rows: np.ndarray) -> None:
     """Append ``rows`` (k, width) to a Trace as k commits would (:meth:`Trace.extend`)."""
     trace.extend(rows)
+
+
+def _serial_outcome(session: Any, why: str) -> BatchOutcome:
+    """Run ``session`` serially (:func:`_run_serial`) because of ``why``, timed."""
+    log.info("a session runs serially: %s", why)
+    t0, c0 = time.perf_counter(), time.process_time()
+    _run_serial(session)
+    return BatchOutcome(False, why, time.perf_counter() - t0, time.process_time() - c0)
 
 
 def _run_serial(session: Any) -> None:

@@ -11,12 +11,10 @@ fused trial equals a serial one to the bit (``tests/test_batch.py``). The loop r
 Python for everything rare (an event code of the kernel, a joint-limit switch, a reference it
 has no row for, a full row buffer), which :mod:`.engine` handles.
 
-MuJoCo's C functions report errors through ``mju_error``, which the Python bindings turn into
-exceptions and a direct call cannot; :func:`model_ok` therefore admits only models in which
-``mj_step`` has no error path in practice (no geom that can collide, no explicit contact pair,
-no plugin or flex: the constraint rows are the model's joint limits, friction loss and
-equalities, a few kilobytes of the physics model's 1 MiB arena). Other models use the thread
-pool.
+MuJoCo's C functions are called as :mod:`hule_viz.sim.mjc` calls them, on models it admits
+(:func:`model_ok`: no error path in ``mj_step``); other models use the thread pool. A trial with
+friction is stepped as its plant steps it (:func:`hule_viz.sim.friction.steps`: the LuGre
+torques before each physics step).
 
 The reference (joint regulator or Cartesian path, :meth:`hule_viz.session.Session.reference`)
 is tabulated at the sample times the trials will reach (``time += timestep`` per substep, as
@@ -33,11 +31,8 @@ untouched, so the numbers are the same to the bit.
 
 from __future__ import annotations
 
-import ctypes
 import logging
-import os
 from collections import OrderedDict
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -46,6 +41,8 @@ from hule_viz._cptr import AVAILABLE as _NUMBA
 from hule_viz._cptr import as_intrinsic as _intrinsic
 from hule_viz.batch import _period as pk
 from hule_viz.batch._period import READY, period
+from hule_viz.sim import friction
+from hule_viz.sim.mjc import c_functions, model_ok
 
 log = logging.getLogger(__name__)
 
@@ -68,81 +65,10 @@ if _NUMBA:  # pragma: no branch - numba is a declared dependency
     from numba import carray, njit, types
 
 
-_FUNCS: dict[str, int] | None = None
-
-
-def c_functions() -> dict[str, int] | None:
-    """Addresses of ``mj_step``, ``mj_kinematics`` and ``mj_getState`` in the MuJoCo library
-    the bindings loaded (None if it cannot be found or numba is missing)."""
-    global _FUNCS
-    if _FUNCS is not None or not _NUMBA:
-        return _FUNCS
-    import mujoco
-
-    folder = Path(mujoco.__file__).parent
-    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
-    found += sorted(folder.glob("mujoco.dll"))
-    for path in found:
-        try:
-            lib = ctypes.CDLL(os.fspath(path))
-            _FUNCS = {
-                name: int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value or 0)
-                for name in ("mj_step", "mj_kinematics", "mj_getState")
-            }
-            if all(_FUNCS.values()):
-                return _FUNCS
-        except (OSError, AttributeError):
-            continue
-    _FUNCS = None
-    return None
-
-
-def model_ok(m: Any) -> str:
-    """Why ``mj_step`` on model ``m`` could raise through ``mju_error`` ("" if it cannot)."""
-    if int(m.npair) or int(m.nplugin) or int(m.nflex):
-        return "explicit contact pairs, plugins or flexes"
-    if m.ngeom and (np.any(m.geom_contype) and np.any(m.geom_conaffinity)):
-        return "geoms that can collide"
-    return ""
-
-
 if _NUMBA:
     from hule_viz._cptr import as_f64 as _f64
     from hule_viz._cptr import as_i32 as _i32
-
-    @_intrinsic
-    def _call_md(typingctx, fn, m, d):  # type: ignore[no-untyped-def]
-        """Call ``void fn(const mjModel*, mjData*)`` at address ``fn`` (int64 addresses)."""
-        if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
-            return None
-        sig = types.void(fn, m, d)
-
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            i8p = ir.IntType(8).as_pointer()
-            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
-            f = builder.inttoptr(args[0], fnty.as_pointer())
-            builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
-            return context.get_dummy_value()
-
-        return sig, codegen
-
-    @_intrinsic
-    def _call_state(typingctx, fn, m, d, out, spec):  # type: ignore[no-untyped-def]
-        """Call ``mj_getState(m, d, out, spec)`` at address ``fn`` (int64 addresses)."""
-        if not all(isinstance(t, types.Integer) for t in (fn, m, d, out, spec)):
-            return None
-        sig = types.void(fn, m, d, out, spec)
-
-        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-            i8p = ir.IntType(8).as_pointer()
-            i32 = ir.IntType(32)
-            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p, i8p, i32])
-            f = builder.inttoptr(args[0], fnty.as_pointer())
-            ptrs = [builder.inttoptr(a, i8p) for a in args[1:4]]
-            builder.call(f, [*ptrs, builder.trunc(args[4], i32)])
-            return context.get_dummy_value()
-
-        return sig, codegen
+    from hule_viz.sim.mjc import STATE_TIME, call_md, call_state
 
     @_intrinsic
     def _borrow(typingctx, a):  # type: ignore[no-untyped-def]
@@ -170,12 +96,12 @@ if _NUMBA:
         """One period of physics for trials ``ids``: ``Plant.advance`` after the ZOH.
 
         fn: (mj_step, mj_kinematics, mj_getState) addresses; addr[i]: trial i's model, data,
-        qpos, qvel, ctrl, site_xpos, site_xmat, warning (lastinfo, number) pairs and
-        ``time[i]`` addresses; dims: (nq, nv, nu, nsite, nwarning). Writes ``ctrl[i]`` into the
-        data, steps (the friction is inside MuJoCo's step: :mod:`hule_viz.sim.friction`), reads
-        the handle position h
-        before the end (``accel[i]``), computes the positions, and copies the state the
-        kernel reads back into the stacked arrays.
+        qpos, qvel, ctrl, site_xpos, site_xmat, warning (lastinfo, number) pairs, ``time[i]``,
+        userdata (0: no friction) and qfrc_applied addresses; dims: (nq, nv, nu, nsite,
+        nwarning, nuserdata). Writes ``ctrl[i]`` into the data, steps (a trial with friction
+        as :func:`hule_viz.sim.friction.steps` does), reads the handle position h before the
+        end (``accel[i]``), computes the positions, and copies the state the kernel reads back
+        into the stacked arrays.
         """
         nq, nv, nu, nsite, nwarn = dims[0], dims[1], dims[2], dims[3], dims[4]
         for j in range(ids.shape[0]):
@@ -184,13 +110,22 @@ if _NUMBA:
             d_ctrl = carray(_f64(a[4]), (nu,))
             for k in range(nu):
                 d_ctrl[k] = ctrl[i, k]
-            for _ in range(substeps):
-                _call_md(fn[0], a[0], a[1])
+            if a[9] != 0:
+                ud = carray(_f64(a[9]), (dims[5],))
+                d_qv = carray(_f64(a[3]), (nv,))
+                qfrc = carray(_f64(a[10]), (nv,))
+                for _ in range(substeps):
+                    call_state(fn[2], a[0], a[1], a[8], STATE_TIME)
+                    friction.apply(ud, d_qv, qfrc, time[i])
+                    call_md(fn[0], a[0], a[1])
+            else:
+                for _ in range(substeps):
+                    call_md(fn[0], a[0], a[1])
             sx = carray(_f64(a[5]), (nsite, 3))
             if accel[i]:
                 for k in range(3):
                     x_h[i, k] = sx[ee, k]
-            _call_md(fn[1], a[0], a[1])
+            call_md(fn[1], a[0], a[1])
             d_qpos = carray(_f64(a[2]), (nq,))
             d_qvel = carray(_f64(a[3]), (nv,))
             for k in range(nq):
@@ -206,7 +141,7 @@ if _NUMBA:
             w = carray(_i32(a[7]), (nwarn, 2))
             for k in range(nwarn):
                 warn[i, k] = w[k, 1]
-            _call_state(fn[2], a[0], a[1], a[8], 1)  # mjSTATE_TIME into time[i]
+            call_state(fn[2], a[0], a[1], a[8], STATE_TIME)  # d.time into time[i]
 
     @njit(cache=True, fastmath=False, nogil=True)
     def periods(  # type: ignore[no-untyped-def]

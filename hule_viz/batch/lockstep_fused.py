@@ -96,6 +96,8 @@ class FusedLoop:
                     s.plant.d.qvel.ctypes.data, s.plant.d.ctrl.ctypes.data,
                     s.plant.d.site_xpos.ctypes.data, s.plant.d.site_xmat.ctypes.data,
                     s.plant.d.warning.lastinfo.ctypes.data, self.time.ctypes.data + 8 * i,
+                    s.plant.d.userdata.ctypes.data if s.plant._fric.size else 0,
+                    s.plant.d.qfrc_applied.ctypes.data,
                 )
                 for i, s in enumerate(ss)
             ],
@@ -107,7 +109,7 @@ class FusedLoop:
                            dtype=np.int64)  # fmt: skip
         self.dims = np.array(
             [d0.qpos.shape[0], d0.qvel.shape[0], d0.ctrl.shape[0], d0.site_xpos.shape[0],
-             d0.warning.number.shape[0]], dtype=np.int64,
+             d0.warning.number.shape[0], d0.userdata.shape[0]], dtype=np.int64,
         )  # fmt: skip
         self.accel_i = np.array([bool(s.plant._accel) for s in ss])
         self.guard_i = np.array([bool(s.plant._limit_guard) for s in ss])

@@ -87,6 +87,7 @@ def structure_key(session: Any) -> tuple[Any, ...]:
     m = p.m
     return (
         id(r), p.cfg.T, p.cfg.substeps, p.cfg.delay, p.cfg.fs_delay, m.nq, m.nv, m.nu, m.nsite,
+        m.nuserdata,
         m.opt.timestep, p._qadr.tobytes(), p._vadr.tobytes(), p._act.tobytes(),
         p._lim_qadr.tobytes(), p._ee_site, p._hand_site,
     )  # fmt: skip

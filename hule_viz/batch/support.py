@@ -30,13 +30,14 @@ __all__ = ["unsupported_reason"]
 
 _PLANT_ATTRS = frozenset((
     "_K_grip", "_acc", "_accel", "_act", "_alpha", "_comp", "_comp_b", "_comp_c", "_ctrl",
-    "_damping0",
+    "_d_addr", "_damping0", "_direct",
     "_ee_site", "_f_c", "_fric", "_fs_beta", "_fs_head", "_fs_k", "_fs_noise",
     "_fs_on", "_fs_ring", "_fs_rng", "_fs_state", "_hand_jnt", "_hand_origin", "_hand_qadr",
     "_hand_site", "_has_hand", "_head", "_lim_hi", "_lim_lo", "_lim_qadr", "_limit_bit",
     "_limit_guard", "_limits_on", "_link_qadr", "_push", "_q_drive", "_q_prev",
     "_qadr", "_qd_f", "_qpos", "_quantized", "_qvel", "_res", "_ring", "_rotors", "_site_xmat",
-    "_site_xpos", "_tau_max", "_v_end", "_v_eps", "_vadr", "_warn0", "_warnings",
+    "_site_xpos", "_t_now", "_tau_max", "_ud", "_qfrc", "_v_end", "_v_eps", "_vadr", "_warn0",
+    "_warnings",
     "cfg", "d", "device", "limit_band", "m", "n", "robot", "tau_applied",
 ))  # fmt: skip
 _WALL_ATTRS = frozenset((

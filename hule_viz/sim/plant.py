@@ -130,6 +130,10 @@ class Plant:
         )
         self._f_c = np.ascontiguousarray(dev.f_coulomb, dtype=float)
         self._fric = np.flatnonzero(dev.f_stiction > 0.0)  # joints with (LuGre) friction
+        self._direct = friction.direct(self.m) if self._fric.size else None
+        """(mj_step, mj_getState) addresses: the friction's physics steps in compiled code
+        (None: through the bindings, or no friction)."""
+        self._t_now = np.zeros(1)
         self._comp = cfg.friction_comp > 0.0
         self._comp_c = cfg.friction_comp * self._f_c
         self._comp_b = cfg.friction_comp * np.asarray(dev.viscous, dtype=float)
@@ -139,12 +143,14 @@ class Plant:
         self._accel = cfg.accel_estimator == "accelerometer"
         self._rotors = np.flatnonzero(dev.rotor_of >= 0)
 
-    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings")
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings", "_ud", "_qfrc",
+              "_d_addr")  # fmt: skip
 
     def _bind_views(self) -> None:
         """Views into the MjData buffers (fixed for the data's lifetime) for the kernels."""
         d = self.d
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._ud, self._qfrc, self._d_addr = d.userdata, d.qfrc_applied, int(d._address)
         self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
         self._warnings = d.warning.number
 
@@ -208,7 +214,6 @@ class Plant:
         """The LuGre parameters into the data, every bristle at rest (after a reset)."""
         if not self._fric.size:
             return
-        friction.install()  # again: a callback set since is chained
         dev, k = self.device, self._fric
         friction.write(self.d, dev.motor_vadr[k], dev.sigma0[k], dev.sigma1[k],
                        dev.f_coulomb[k], dev.f_stiction[k], self.cfg.v_stribeck)  # fmt: skip
@@ -346,8 +351,7 @@ class Plant:
 
         Raises:
             ValueError: ``tau`` is not of shape (n,).
-            Divergence: a non-finite torque, a NaN/Inf state, a new MuJoCo warning, a friction
-                callback that did not run (replaced during the session), or a joint
+            Divergence: a non-finite torque, a NaN/Inf state, a new MuJoCo warning, or a joint
                 speed past v_max.
         """
         tau = np.asarray(tau, dtype=float)
@@ -364,13 +368,14 @@ class Plant:
             raise Divergence("controller produced a non-finite torque")
         self.tau_applied = applied
         self._guard_limits()
-        t0 = self.d.time if self._fric.size else 0.0  # the friction's check below
-        mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
-        if self._fric.size and not friction.ran_since(self.d, t0):
-            raise Divergence(
-                f"the friction did not run at t = {t0:.4f} s: MuJoCo's mjcb_passive was "
-                "replaced during the session (Reset chains the new callback)"
-            )
+        if not self._fric.size:
+            mujoco.mj_step(self.m, self.d, nstep=self.cfg.substeps)
+        elif self._direct is not None:  # the friction between the physics steps, compiled
+            fn_step, fn_state = self._direct
+            friction.steps(fn_step, fn_state, self.m._address, self._d_addr, self._ud,
+                           self._qvel, self._qfrc, self._t_now, self.cfg.substeps)  # fmt: skip
+        else:
+            friction.step_python(self.m, self.d, self.cfg.substeps)
         if self._accel:  # _acc holds the handle at t - h (see below) until the kernel's update
             self._acc[:] = self._site_xpos[self._ee_site]
         # mj_step leaves positions/sites of the state BEFORE its last integration: refresh them

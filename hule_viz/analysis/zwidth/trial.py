@@ -201,7 +201,7 @@ def _to_contact(session: Any, margin: float) -> Any:
         start = copy.deepcopy(session, share_robot(session))
         rows = len(session.trace)
         _advance(session, n, run_sessions)
-        x = session.trace.table()[rows:, _X_TRUE]
+        x = session.trace.table()[rows:, session.trace.channels["x"]]
         hit = [j for j in range(len(x)) if wall.penetration(x[j]) > -margin]
         if hit:  # the serial loop stops after period hit[0] + 1: redo the chunk up to there
             session = start
@@ -211,10 +211,6 @@ def _to_contact(session: Any, margin: float) -> Any:
 
 APPROACH_CHUNK = 512
 """Periods per lockstep chunk of the approach to the wall (:func:`precontact_session`)."""
-
-_X_TRUE = slice(10, 13)
-"""The trace columns of the true end-effector position after the period (x0..x2) [m]."""
-
 
 def _advance(session: Any, n: int, run_sessions: Any) -> None:
     """Step ``session`` ``n`` periods (fewer if it diverges) with the lockstep engine."""
