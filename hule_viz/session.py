@@ -44,7 +44,6 @@ from hule_viz.commands import (
 )
 from hule_viz.config import SessionConfig, apply_params, params_of, set_param
 from hule_viz.control import Controller, Kinematics, Measurement, make_controller
-from hule_viz.control._kernels import orientation_error
 from hule_viz.control.telemetry import ChannelWriter, controller_channels
 from hule_viz.errors import Unsupported
 from hule_viz.jsonable import to_json
@@ -60,7 +59,7 @@ from hule_viz.sim.trajectory import (
     square_path,
     wall_approach_path,
 )
-from hule_viz.trace import Trace, session_layout
+from hule_viz.trace import Trace, row_starts, session_layout, write_row
 from hule_viz.verdicts import session_status, summarize
 
 __all__ = ["SCENARIO_GEOMETRY", "Session", "Snapshot", "session_status"]
@@ -143,6 +142,8 @@ class Session:
         """The row's slice of each channel by name (the scalars first, in this order)."""
         self._cols = (ch["f_c"].start, ch["tau"].start, ch["q"].start)
         """Trace columns the safety layer reads: commanded force, applied torques, encoders."""
+        self._row_at = row_starts(ch)
+        """Where each channel of the row starts (:func:`hule_viz.trace.write_row`)."""
         pc = self.cfg.plant
         self.safety = SafetyLayer(pc.f_cut, pc.qd_cut, pc.t_sat_cut, T, self.robot.tau_max)
         self._zero_tau = np.zeros(n)
@@ -259,22 +260,16 @@ class Session:
         self._x_d = ref.x
         tr = self.trace
         row = tr.row
-        c = self._at
-        row[: c["x"].start] = (
-            s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_meas,
-            env.delta, wall.delta_true, env.v, env.a, env.f_damp,
+        write_row(
+            row, s.t, 0.0 if ref.mode == "joint" else 1.0, env.f_c, E_c, wall.E_meas,
+            env.delta, wall.delta_true, env.v, env.a, env.f_damp, x_true, ref.x, ref.R,
+            plant.ee_rotation_view(), s.f_h, plant.tau_applied, s.q, 1.0 if cut else 0.0,
+            self._row_at,
         )  # fmt: skip
-        row[c["x"]] = x_true
-        row[c["x_d"]] = ref.x
-        row[c["e_o"]] = orientation_error(ref.R, plant.ee_rotation_view())
-        row[c["f_h"]] = s.f_h[:3]
-        row[c["tau"]] = plant.tau_applied
-        row[c["q"]] = s.q
-        row[c["cut"]] = 1.0 if cut else 0.0
         if self._channels.columns:
             if self._channels.controller is not self.controller:  # switched live
                 self._channels = ChannelWriter(self._channels.columns, self.controller)
-            self._channels.write(row[c["cut"].stop :])
+            self._channels.write(row[self._at["cut"].stop :])
         tr.commit()
         E_meas = wall.E_meas
         if E_meas < self.E_meas_min:

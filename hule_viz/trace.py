@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RowCallback", "Trace", "session_layout"]
+from hule_viz._jit import njit
+from hule_viz.control._kernels_linalg import orientation_error_into
+
+__all__ = ["RowCallback", "Trace", "row_starts", "session_layout", "write_row"]
 
 RowCallback = Callable[[np.ndarray], None]
 """Called with the committed row (the scratch row itself: copy it to keep it)."""
@@ -33,6 +36,36 @@ def session_layout(n: int) -> list[tuple[str, int]]:
         ("delta", 1), ("delta_true", 1), ("v", 1), ("a", 1), ("f_damp", 1),
         ("x", 3), ("x_d", 3), ("e_o", 3), ("f_h", 3), ("tau", n), ("q", n), ("cut", 1),
     ]  # fmt: skip
+
+
+_VECTORS = ("x", "x_d", "e_o", "f_h", "tau", "q", "cut")
+"""The channels after the ten scalars of :func:`session_layout`, in order."""
+
+
+def row_starts(channels: dict[str, slice]) -> np.ndarray:
+    """Where :data:`_VECTORS` start in a session row (int64, for :func:`write_row`)."""
+    return np.array([channels[name].start for name in _VECTORS], dtype=np.int64)
+
+
+@njit(cache=True, fastmath=False)
+def write_row(  # type: ignore[no-untyped-def]
+    row, t, phase, f_c, E_c, E_meas, delta, delta_true, v, a, f_damp, x, x_d, R_d, R, f_h, tau,
+    q, cut, at,
+):  # fmt: skip
+    """Fill a session row (:func:`session_layout`): the ten scalars, x and x_d (3,) [m], the
+    orientation error log(R_d R^T) (3,) [rad], f_h[:3] [N], tau (n,) [N m], q (n,) [rad] and
+    cut; ``at``: :func:`row_starts`."""
+    row[0], row[1], row[2], row[3], row[4] = t, phase, f_c, E_c, E_meas
+    row[5], row[6], row[7], row[8], row[9] = delta, delta_true, v, a, f_damp
+    for k in range(3):
+        row[at[0] + k] = x[k]
+        row[at[1] + k] = x_d[k]
+        row[at[3] + k] = f_h[k]
+    orientation_error_into(R_d, R, row[at[2] : at[2] + 3])
+    for k in range(tau.shape[0]):
+        row[at[4] + k] = tau[k]
+        row[at[5] + k] = q[k]
+    row[at[6]] = cut
 
 
 class Trace:

@@ -490,3 +490,60 @@ def test_paper_defaults_are_what_runs(robot: RobotModel) -> None:
     # the estimates start at the nominal model, WITHOUT the person's arm
     np.testing.assert_allclose(ctrl.rb.phi, link_parameters(robot.pin_nominal), atol=1e-15)
     assert ctrl.phi_true[2, 0] > ctrl.phi_nominal[2, 0] + 1.0  # upper arm on link 3
+
+
+# ---------------------------------------------------------------------------------------------
+# the compiled law of one period (the serial controller's and the batch's) == the numpy path
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["joint", "task"])
+@pytest.mark.parametrize("gamma", [10.0, 1e-4], ids=["taylor", "exact"])
+def test_the_compiled_law_equals_the_numpy_path_over_periods(
+    robot: RobotModel, rng: np.random.Generator, mode: str, gamma: float
+) -> None:
+    """Whole periods of ``compute``: the torques, the integrators, the filtered qdd_r, the
+    telemetry and both adaptations; gamma 1e-4 takes the links' NAL step out of the Taylor
+    range (the kernel reports it, Python takes the exact step)."""
+    kern, ref_path = (controller(robot, use_kernels=k) for k in (True, False))
+    n = robot.n
+    for c in (kern, ref_path):
+        c.set_params(gamma=gamma)
+    q0 = random_q(rng, robot)
+    for k in range(4):
+        q = q0 + 0.01 * k
+        qd = rng.normal(scale=0.5, size=n)
+        x, R, J = tip(robot, q)
+        f_h = np.concatenate([rng.normal(scale=5.0, size=3), np.zeros(3)])
+        f_c = np.concatenate([rng.normal(scale=5.0, size=3), np.zeros(3)])
+        meas = Measurement(1e-3 * k, q, qd, x, R, J, J @ qd, f_h, f_c)
+        if mode == "joint":
+            ref = Reference(1e-3 * k, "joint", q0, 0.1 * qd, np.zeros(n), x=x, R=R)
+        else:
+            xd = rng.normal(scale=0.05, size=6)
+            f_d = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+            ref = Reference(1e-3 * k, "task", q0, qd * 0, qd * 0, x=x + 0.01, R=R, xd=xd,
+                            f_d=f_d)  # fmt: skip
+        tau_k, tau_n = kern.compute(meas, ref), ref_path.compute(meas, ref)
+        scale = max(1.0, float(np.abs(tau_n).max()))
+        np.testing.assert_allclose(tau_k, tau_n, rtol=0, atol=1e-9 * scale)
+        for name in ("int_eV", "int_ea", "qdd_r", "qd_r_prev", "e_V", "e_a", "X_r_dot"):
+            a, b = getattr(kern, name), getattr(ref_path, name)
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=name)
+        assert kern.p_T7 == pytest.approx(ref_path.p_T7, rel=1e-9, abs=1e-12)
+        for est in ("rb", "act"):
+            a, b = getattr(kern, est).phi, getattr(ref_path, est).phi
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=est)
+    moved = np.abs(kern.rb.phi - kern.phi_nominal).max()
+    assert moved > (1e-3 if gamma < 1 else 1e-12)  # the estimates did adapt
+
+
+def test_the_compiled_law_reports_a_kinematic_singularity(robot: RobotModel) -> None:
+    ctrl = controller(robot)
+    n = robot.n
+    q = robot.q_start.copy()
+    x, R, _ = tip(robot, q)
+    J = np.zeros((6, n))  # J J^T singular
+    z6 = np.zeros(6)
+    meas = Measurement(0.0, q, np.zeros(n), x, R, J, z6, z6, z6)
+    ref = Reference(0.0, "task", q, np.zeros(n), np.zeros(n), x=x, R=R)
+    with pytest.raises(np.linalg.LinAlgError, match="kinematic singularity"):
+        ctrl.compute(meas, ref)

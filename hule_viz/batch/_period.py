@@ -4,12 +4,14 @@ For each active trial the kernel first finishes the period the physics has just 
 :meth:`hule_viz.session.Session.step` does after ``mj_step``: the speed, state and warning
 checks of ``Plant._check``, eq. 27's energy with the TRUE penetration, the trace row), then runs
 the next period up to the physics (encoder sampling, kinematics, the wall of eq. 28-32, the VDC
-law of eq. 14-24 with the NAL of Lemma 1, the ZOH and the joint-limit guard). It calls the same
-kernels in the same order as the serial path (:mod:`hule_viz.sim._kernels`,
-:mod:`hule_viz.control._kernels`; their ``*_into`` twins, with the work arrays on the stack,
-sin q and cos q computed once for both kinematics), and writes the Python glue of the serial
-path (the wall and its energy, the reference's joint-mode law, the NAL's gain) operation for
-operation, so the results are the same to the bit.
+law of eq. 14-24 with the NAL of Lemma 1, the ZOH and the joint-limit guard). The VDC law is
+the controller's own compiled period (:func:`hule_viz.control._kernels_law.vdc_law_into`, which
+the serial controller calls too); the sensors and the kinematics are the plant's and the
+session's kernels (:mod:`hule_viz.sim._kernels`, :mod:`hule_viz.control._kernels_chain`; their
+``*_into`` twins, with the work arrays on the stack, sin q and cos q computed once for both
+kinematics); what the serial path does in Python around them (the wall and its energy, the
+trace row) is written here operation for operation, so the results are the same to the bit
+(``tests/test_batch.py``).
 
 What needs Python (a NAL step past the Taylor range, a divergence message) is reported by a
 status code per trial; :mod:`hule_viz.batch.engine` finishes it.
@@ -25,23 +27,19 @@ try:
     from numba import prange
 except ImportError:  # pragma: no cover - numba is a declared dependency
     prange = range  # type: ignore[misc,assignment]
-from hule_viz.control._kernels import (
-    KIN_COLS,
-    vdc_task_velocity_into,
-    vdc_torques_into,
-)
+from hule_viz.control._kernels import KIN_COLS
 from hule_viz.control._kernels_chain import frame_kinematics_into
+from hule_viz.control._kernels_law import NAL_ACT as LAW_NAL_ACT
+from hule_viz.control._kernels_law import NAL_RB as LAW_NAL_RB
+from hule_viz.control._kernels_law import SINGULAR as LAW_SINGULAR
+from hule_viz.control._kernels_law import vdc_law_into
 from hule_viz.control._kernels_linalg import (
     NMAX,
-    izz_from_factor_into,
     local1,
     local2,
-    nal_taylor_into,
     orientation_error_into,
-    phi_from_factor_into,
     sincos_into,
 )
-from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.sim._kernels import (
     encoder_sample_into,
     hold_torque_into,
@@ -90,7 +88,7 @@ NWS = 15
 C_KD, C_KI, C_kd, C_kI, C_BETA, C_LAMBDA, C_KNULL, C_FROZEN_RB, C_FROZEN_ACT = range(9)
 NCP = 9
 # controller scalar state cs[i, :]
-CS_PT7, CS_PREV = range(2)
+CS_PT7, CS_PREV = range(2)  # the layout of vdc_law_into's cs
 NCS = 2
 # integer state ist[i, :]
 I_HEAD, I_WARN0, I_STEPS, I_NROWS, I_FSHEAD, I_WANTLIM, I_FSK, I_FSLEN, I_AK, I_ALEN = range(10)
@@ -318,78 +316,31 @@ def _trial(  # type: ignore[no-untyped-def]
         row[C_Q + k] = q[k]
     row[ROW] = 1.0 if inside else 0.0
     pend_R[i] = g_R[g]
-    # ---- required velocity (eq. 18, 23-24, or the joint regulator)
+    # ---- the VDC law (eq. 14-24) and the adaptation (Lemma 1): the controller's own kernel
     c = cp[i]
-    qd_r = (local1(NMAX) if small else np.empty(n))[:n]
-    fd = local1(6)
-    if g_mode[g] == 0:
-        for k in range(n):
-            qd_r[k] = g_qd[g, k] + c[C_LAMBDA] * (g_q[g, k] - q[k])
-        for r in range(6):
-            acc = 0.0
-            for k in range(n):
-                acc += J[r, k] * qd_r[k]
-            X_r_dot[i, r] = acc
-            fd[r] = 0.0
-    else:
-        u = (local1(NMAX) if small else np.empty(n))[:n]
-        for k in range(n):
-            u[k] = 0.0
-        if c[C_KNULL] != 0.0:
-            for k in range(n):
-                u[k] = c[C_KNULL] * (q_start[k] - q[k])
-        for r in range(6):
-            fd[r] = f_d[i, r]
-        X = local1(6)
-        try:
-            p_T7 = vdc_task_velocity_into(
-                J, x, R, xd, g_x[g], g_R[g], g_xd[g], f_h, fc6, fd, K_d[i], B_d[i], u, qd_r, X
-            )
-        except Exception:  # solve_spd6: J J^T singular
-            return SINGULAR
-        for r in range(6):
-            X_r_dot[i, r] = X[r]
-        cs[i, CS_PT7] = p_T7
-    if cs[i, CS_PREV] == 0.0:
-        qd_r_prev[i] = qd_r
-        cs[i, CS_PREV] = 1.0
-    # ---- torques (eq. 14) and the integrators
-    phi = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
-    phi_from_factor_into(C_rb[i], phi)
-    I_m_hat = (local1(NMAX) if small else np.empty(n))[:n]
-    izz_from_factor_into(C_act[i], I_m_hat)
     tau = (local1(NMAX) if small else np.empty(n))[:n]
     s_B = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
     s_a = (local1(_N10) if small else np.empty(10 * n))[: 10 * n].reshape((n, 10))
-    for k in range(n):
-        for r in range(10):
-            s_a[k, r] = 0.0
-    vdc_torques_into(
-        sn, cn, qd, qd_r, qd_r_prev[i], qdd_r[i], c[C_BETA], T, phi, I_m_hat, int_eV[i],
-        int_ea[i], c[C_KD], c[C_KI], c[C_kd], c[C_kI], fd, x, g0, place_R, place_p, axes,
-        local2(0, KIN_COLS), tau, e_V[i], e_a[i], s_B, s_a,
+    law = vdc_law_into(
+        g_mode[g] == 0, sn, cn, q, qd, J, x, R, xd, f_h, fc6,
+        g_q[g], g_qd[g], g_x[g], g_R[g], g_xd[g], f_d[i],
+        c[C_LAMBDA], c[C_KNULL], q_start, K_d[i], B_d[i],
+        c[C_BETA], T, c[C_KD], c[C_KI], c[C_kd], c[C_kI], g0, place_R, place_p, axes,
+        inv_g_rb[i], inv_g_act[i], c[C_FROZEN_RB] != 0.0, c[C_FROZEN_ACT] != 0.0,
+        qd_r_prev[i], cs[i], qdd_r[i], int_eV[i], int_ea[i], e_V[i], e_a[i], X_r_dot[i],
+        C_rb[i], C_act[i], local2(0, KIN_COLS), tau, s_B, s_a,
     )  # fmt: skip
-    qd_r_prev[i] = qd_r
-    # ---- adaptation (Lemma 1), NaturalAdaptation.step's kernel branch
-    C_new = (local1(_N16) if small else np.empty(16 * n))[: 16 * n].reshape((n, 4, 4))
-    kg = (local1(NMAX) if small else np.empty(n))[:n]
-    if c[C_FROZEN_RB] == 0.0:
-        for k in range(n):
-            kg[k] = (0.5 * T) * inv_g_rb[i, k]
-        if not nal_taylor_into(C_rb[i], s_B, kg, TAYLOR_THETA, C_new):
-            s_B_out[i] = s_B
-            s_a_out[i] = s_a
-            tau_out[i] = tau
-            return NAL_RB
-        C_rb[i] = C_new
-    if c[C_FROZEN_ACT] == 0.0:
-        for k in range(n):
-            kg[k] = (0.5 * T) * inv_g_act[i, k]
-        if not nal_taylor_into(C_act[i], s_a, kg, TAYLOR_THETA, C_new):
-            s_a_out[i] = s_a
-            tau_out[i] = tau
-            return NAL_ACT
-        C_act[i] = C_new
+    if law == LAW_SINGULAR:
+        return SINGULAR
+    if law == LAW_NAL_RB:
+        s_B_out[i] = s_B
+        s_a_out[i] = s_a
+        tau_out[i] = tau
+        return NAL_RB
+    if law == LAW_NAL_ACT:
+        s_a_out[i] = s_a
+        tau_out[i] = tau
+        return NAL_ACT
     # ---- ZOH (Plant.advance) and the joint-limit guard
     return hold(i, tau, qpos, ctrl, act, tau_max, tau_app, lim_qadr, lim_lo, lim_hi,
                    pp, ist, pend)  # fmt: skip

@@ -57,6 +57,7 @@ from hule_viz.batch.state import (
 )
 from hule_viz.batch.support import unsupported_reason
 from hule_viz.control._kernels import nal_taylor_step
+from hule_viz.control._kernels_linalg import SINGULAR_REASON
 from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.control.regressor import G0
 from hule_viz.sim.plant import Divergence
@@ -65,8 +66,6 @@ __all__ = ["BatchOutcome", "append_rows", "measured_after", "run_sessions"]
 
 log = logging.getLogger(__name__)
 
-_SINGULAR = "J J^T is singular (kinematic singularity)"
-"""The message of ``solve_spd6``'s LinAlgError (the serial path's reason)."""
 
 
 @dataclass(slots=True)
@@ -480,7 +479,7 @@ class _Lockstep(FusedLoop):
         if code == pk.ENERGY:
             return f"non-finite wall energy at t = {self.pend[i, 0]:.4f} s"
         if code == pk.SINGULAR:
-            return _SINGULAR
+            return SINGULAR_REASON
         if code == pk.TORQUE:
             return "controller produced a non-finite torque"
         return self.reasons.get(i, f"batch status {code}")

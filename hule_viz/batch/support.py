@@ -1,13 +1,14 @@
 """Which sessions the lockstep batch can step exactly, and which it must leave to the serial path.
 
 The batch's compiled period (:mod:`hule_viz.batch._period`) does the per-period work of
-:meth:`hule_viz.session.Session.step`: the VDC recursion and the kinematics with the session's
-own kernels, the wall, the sensors and the bookkeeping as compiled copies of the session's
-Python (equal to the bit, ``tests/test_batch.py``). It covers one configuration family: the
-VDC controller with its compiled kernels; the wall (elements none, damping, mass, tdpa) with an
-axis-aligned normal; the plant's encoders and delay; the force sensor's low-pass, delay and
-seeded noise; the per-period Stribeck friction level; any device physics that lives inside the
-MuJoCo model (torque lag, transmission compliance, Coulomb friction, cuffs); and the
+:meth:`hule_viz.session.Session.step`: the VDC law with the controller's own compiled period,
+the kinematics with the session's kernels, the wall, the sensors and the bookkeeping as
+compiled copies of the session's Python (equal to the bit, ``tests/test_batch.py``). It covers
+one configuration family: the VDC controller with its compiled kernels; the wall (elements
+none, damping, mass, tdpa) with an axis-aligned normal; the plant's encoders and delay; the
+force sensor's low-pass, delay and seeded noise; the LuGre friction applied between the physics
+steps (:mod:`hule_viz.sim.friction`); any device physics that lives inside the MuJoCo model
+(torque lag, transmission compliance, cuffs); and the
 accelerometer estimator with its seeded noise and bias: the ``ideal`` and ``able`` plant
 profiles. A session outside it (another controller, the Kalman estimator, friction
 compensation) runs serially instead, with the reason logged.
@@ -30,7 +31,7 @@ __all__ = ["unsupported_reason"]
 
 _PLANT_ATTRS = frozenset((
     "_K_grip", "_acc", "_accel", "_act", "_alpha", "_comp", "_comp_b", "_comp_c", "_ctrl",
-    "_d_addr", "_damping0", "_direct",
+    "_d_addr", "_damping0", "_direct", "_ee_R",
     "_ee_site", "_f_c", "_fric", "_fs_beta", "_fs_head", "_fs_k", "_fs_noise",
     "_fs_on", "_fs_ring", "_fs_rng", "_fs_state", "_hand_jnt", "_hand_origin", "_hand_qadr",
     "_hand_site", "_has_hand", "_head", "_lim_hi", "_lim_lo", "_lim_qadr", "_limit_bit",
@@ -47,7 +48,8 @@ _WALL_ATTRS = frozenset((
 ))  # fmt: skip
 _VDC_ATTRS = frozenset((
     "B_d", "I_m_true", "K_D", "K_I", "K_d", "T", "X_r_dot", "_L_true", "_La_true", "_Sp",
-    "_Xinv", "_axes", "_beta", "_jids", "_place_R", "_place_p", "_zero_n", "act", "data", "e_V",
+    "_Xinv", "_axes", "_beta", "_cs", "_jids", "_place_R", "_place_p", "_s_B", "_s_a",
+    "_sincos", "_zero_n", "act", "data", "e_V",
     "e_a", "fid", "int_eV", "int_ea", "k_I", "k_d", "k_null", "lambda_joint", "model", "n",
     "p_T7", "phi_nominal", "phi_true", "qd_r_prev", "qdd_r", "rb", "robot", "use_kernels",
 ))  # fmt: skip

@@ -38,7 +38,7 @@ __all__ = [
     "impedance_task",
     "log3", "min_norm_correction", "nal_taylor_step", "orientation_error", "phi_from_factor",
     "solve_spd6", "vdc_forces", "vdc_forces_cut", "vdc_forces_into", "vdc_step", "vdc_step_cut",
-    "vdc_step_into", "vdc_task_velocity", "vdc_task_velocity_into", "vdc_torques",
+    "vdc_step_into", "vdc_task_velocity_into", "vdc_torques",
     "vdc_torques_cut", "vdc_torques_into",
 ]  # fmt: skip
 
@@ -269,22 +269,13 @@ def vdc_step_into(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=False)
-def vdc_task_velocity(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u):  # type: ignore[no-untyped-def]
-    """Eq. 23-24 and eq. 18 in one call: (qd_r (n,), X_r' (6,), p_T7 [W]).
+def vdc_task_velocity_into(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u, qd_r, X):  # type: ignore[no-untyped-def]
+    """Eq. 23-24 and eq. 18 into qd_r (n,) and X = X_r' (6,); returns p_T7 [W].
 
     e = [x_d - x; log(R_d R^T)], f = -(f_h + f_c) (the force the HULE exerts, eq. 21),
     X_r' = xd_d + B_d^-1 (K_d e + f_d - f), qd_r = u + J^T (J J^T)^-1 (X_r' - J u) (u = 0:
     eq. 18 exactly), p_T7 = (X_r' - xd) . (f_d - f) (eq. B.8).
     """
-    qd_r = np.empty(J.shape[1])
-    X = np.empty(6)
-    p_T7 = vdc_task_velocity_into(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u, qd_r, X)
-    return qd_r, X, p_T7
-
-
-@njit(cache=True, fastmath=False)
-def vdc_task_velocity_into(J, x, R, xd, x_d, R_d, xd_d, f_h, f_c, f_d, K_d, B_d, u, qd_r, X):  # type: ignore[no-untyped-def]
-    """:func:`vdc_task_velocity` into qd_r (n,) and X (6,); returns p_T7 [W]."""
     lw = local1(3)
     orientation_error_into(R_d, R, lw)
     p_T7 = 0.0

@@ -26,6 +26,7 @@ from hule_viz._jit import AVAILABLE, njit
 
 __all__ = [
     "NMAX",
+    "SINGULAR_REASON",
     "axpe4",
     "cholesky_solve_into",
     "izz_from_factor_into",
@@ -48,6 +49,9 @@ __all__ = [
     "solve_spd6",
     "solve_spd6_into",
 ]
+
+SINGULAR_REASON = "J J^T is singular (kinematic singularity)"
+"""The LinAlgError of eq. 18's solve at a kinematic singularity (every path's reason)."""
 
 
 NMAX = 16
@@ -285,7 +289,7 @@ def solve_spd6_into(A, b, x):  # type: ignore[no-untyped-def]
     Lc = local2(6, 6) if m == 6 else np.zeros((m, m))
     y = local1(6) if m == 6 else np.zeros(m)
     if not cholesky_solve_into(A, b, x, Lc, y):
-        raise np.linalg.LinAlgError("J J^T is singular (kinematic singularity)")
+        raise np.linalg.LinAlgError(SINGULAR_REASON)
 
 
 @njit(cache=True, fastmath=False)

@@ -47,8 +47,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from hule_viz.control import _kernels, _kernels_vpf
+from hule_viz.control import _kernels, _kernels_law, _kernels_vpf
 from hule_viz.control._kernels import K_DJ, K_F, K_J, K_P, K_QD, K_QDR, K_R, K_TAU
+from hule_viz.control._kernels_linalg import SINGULAR_REASON
 from hule_viz.control.base import Measurement
 from hule_viz.control.kinematics import chain_of
 from hule_viz.control.nal import NaturalAdaptation, bregman_logdet_batch, phi_to_L_batch
@@ -174,6 +175,8 @@ class VdcController:
         chain = chain_of(self.model, robot.ee_frame)  # the joints' placements and axes
         self._place_R, self._place_p, self._axes = chain.place_R, chain.place_p, chain.axes
         self._zero_n = np.zeros(self.n)
+        self._s_B, self._s_a = np.zeros((self.n, 10)), np.zeros((self.n, 10))
+        self._sincos = (np.zeros(self.n), np.zeros(self.n))
         self._tel = _Flows(robot, self.phi_true, self.I_m_true)
         self._zero_state()
 
@@ -189,6 +192,8 @@ class VdcController:
         self.p_T7 = 0.0
         self.X_r_dot = np.zeros(6)
         self._tel.ready = False
+        self._cs = np.zeros(2)
+        """The compiled law's (p_T7 [W], qd_r_prev set) (:mod:`._kernels_law`)."""
 
     def reset(self, meas: Measurement) -> None:
         """Zero the integrators; the estimates restart from the nominal model."""
@@ -213,47 +218,78 @@ class VdcController:
         return ref.xd + (self.K_d * e + (ref.f_d - f)) / self.B_d
 
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        if self.use_kernels:
+            return self._compute_kernel(meas, ref)
         q, qd = meas.q, meas.qd
         # ---- required joint velocity (eq. 18 / regulation)
         if ref.mode == "joint":
             qd_r = ref.qd + self.lambda_joint * (ref.q - q)
             self.X_r_dot = meas.J @ qd_r
-        elif self.use_kernels:
-            u = self.k_null * (self.robot.q_start - q) if self.k_null else self._zero_n
-            qd_r, self.X_r_dot, self.p_T7 = _kernels.vdc_task_velocity(
-                meas.J, meas.x, meas.R, meas.xd, ref.x, ref.R, ref.xd, meas.f_h, meas.f_c,
-                ref.f_d, self.K_d, self.B_d, u,
-            )  # fmt: skip
         else:
             qd_r = self._task_velocity_numpy(meas, ref)
         if self.qd_r_prev is None:
             self.qd_r_prev = qd_r.copy()
         # ---- its filtered derivative, the torques (eq. 14) and the integrators
-        tel = self._tel
-        if self.use_kernels:
-            tau, self.e_V, self.e_a, s_B, s_a = _kernels_vpf.vdc_torques_cut(
-                q, qd, qd_r, self.qd_r_prev, self.qdd_r, self._beta, self.T, self.rb.phi,
-                self.act.phi[:, 6], self.int_eV, self.int_ea, self.K_D, self.K_I, self.k_d,
-                self.k_I, ref.f_d, meas.x, G0, self._place_R, self._place_p, self._axes,
-                tel.kin,
-            )  # fmt: skip
-        else:
-            self.qdd_r += self._beta * ((qd_r - self.qd_r_prev) / self.T - self.qdd_r)
-            tau, s_B, s_a = self.torques(q, qd, qd_r, self.qdd_r, ref.f_d, meas.x)
-            self.int_eV += self.e_V * self.T
-            self.int_ea += self.e_a * self.T
+        self.qdd_r += self._beta * ((qd_r - self.qd_r_prev) / self.T - self.qdd_r)
+        tau, s_B, s_a = self.torques(q, qd, qd_r, self.qdd_r, ref.f_d, meas.x)
+        self.int_eV += self.e_V * self.T
+        self.int_ea += self.e_a * self.T
         self.qd_r_prev = qd_r
-        tel.f_h, tel.f_c = meas.f_h, meas.f_c
-        tel.f_d, tel.x_ee, tel.xd, tel.X_r_dot = ref.f_d, meas.x, meas.xd, self.X_r_dot
-        tel.task = ref.mode != "joint"
-        tel.ready = True
+        self._told(meas, ref)
         # ---- adaptation (Lemma 1): one step of the NAL per control period
         self.rb.step(s_B, self.T)
         self.act.step(s_a, self.T)
         return tau
 
+    def _compute_kernel(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        """:meth:`compute` as one call of the compiled law (:mod:`._kernels_law`), the one
+        the lockstep batch runs too; Python finishes what the kernel reports."""
+        n = self.n
+        cs = self._cs
+        if self.qd_r_prev is None:
+            self.qd_r_prev = np.zeros(n)
+            cs[1] = 0.0
+        else:
+            cs[1] = 1.0
+        cs[0] = self.p_T7
+        tau, s_B, s_a = np.empty(n), self._s_B, self._s_a
+        C_rb, C_act = self.rb.factor.copy(), self.act.factor.copy()
+        sn, cn = self._sincos
+        _kernels.sincos_into(meas.q, sn, cn)
+        status = _kernels_law.vdc_law_into(
+            ref.mode == "joint", sn, cn, meas.q, meas.qd, meas.J, meas.x, meas.R, meas.xd,
+            meas.f_h, meas.f_c, ref.q, ref.qd, ref.x, ref.R, ref.xd, ref.f_d,
+            self.lambda_joint, self.k_null, self.robot.q_start, self.K_d, self.B_d,
+            self._beta, self.T, self.K_D, self.K_I, self.k_d, self.k_I, G0, self._place_R,
+            self._place_p, self._axes, self.rb._inv_gamma, self.act._inv_gamma,
+            self.rb._frozen, self.act._frozen, self.qd_r_prev, cs, self.qdd_r,
+            self.int_eV, self.int_ea, self.e_V, self.e_a, self.X_r_dot, C_rb, C_act,
+            self._tel.kin, tau, s_B, s_a,
+        )  # fmt: skip
+        if status == _kernels_law.SINGULAR:
+            raise np.linalg.LinAlgError(SINGULAR_REASON)
+        self.p_T7 = float(cs[0])
+        self._told(meas, ref)
+        if status == _kernels_law.NAL_RB:  # the exact step of Lemma 1 in Python
+            self.rb.step(s_B, self.T)
+        elif not self.rb._frozen:
+            self.rb.set_factor(C_rb)
+        if status != _kernels_law.OK:
+            self.act.step(s_a, self.T)
+        elif not self.act._frozen:
+            self.act.set_factor(C_act)
+        return tau
+
+    def _told(self, meas: Measurement, ref: Reference) -> None:
+        """The step's inputs for the telemetry (:meth:`write_channels`)."""
+        tel = self._tel
+        tel.f_h, tel.f_c = meas.f_h, meas.f_c
+        tel.f_d, tel.x_ee, tel.xd, tel.X_r_dot = ref.f_d, meas.x, meas.xd, self.X_r_dot
+        tel.task = ref.mode != "joint"
+        tel.ready = True
+
     def _task_velocity_numpy(self, meas: Measurement, ref: Reference) -> np.ndarray:
-        """qd_r of eq. 18 in task mode (numpy reference of ``vdc_task_velocity``); sets
+        """qd_r of eq. 18 in task mode (numpy reference of ``vdc_task_velocity_into``); sets
         X_r_dot and p_T7."""
         J = meas.J
         X_r_dot = self.required_task_velocity(meas, ref)

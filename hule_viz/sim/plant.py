@@ -144,13 +144,15 @@ class Plant:
         self._rotors = np.flatnonzero(dev.rotor_of >= 0)
 
     _VIEWS = ("_qpos", "_qvel", "_ctrl", "_site_xpos", "_site_xmat", "_warnings", "_ud", "_qfrc",
-              "_d_addr")  # fmt: skip
+              "_d_addr", "_ee_R")  # fmt: skip
 
     def _bind_views(self) -> None:
         """Views into the MjData buffers (fixed for the data's lifetime) for the kernels."""
         d = self.d
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._ud, self._qfrc, self._d_addr = d.userdata, d.qfrc_applied, int(d._address)
+        self._ee_R = d.site_xmat[self._ee_site].reshape(3, 3)
+        self._ee_R.flags.writeable = False
         self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
         self._warnings = d.warning.number
 
@@ -415,10 +417,9 @@ class Plant:
         return self.d.site_xmat[self._ee_site].reshape(3, 3).copy()
 
     def ee_rotation_view(self) -> np.ndarray:
-        """True end-effector rotation (3, 3): a read-only view, valid until the next step."""
-        v = self._site_xmat[self._ee_site].reshape(3, 3)
-        v.flags.writeable = False
-        return v
+        """True end-effector rotation (3, 3): a read-only view of the data (the present pose
+        whenever it is read)."""
+        return self._ee_R
 
     def q_true(self) -> np.ndarray:
         """True link angles (n,) [rad] ([m]) (the encoders read the motors when compliant)."""

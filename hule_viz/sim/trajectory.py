@@ -14,6 +14,8 @@ from typing import Literal
 
 import numpy as np
 
+from hule_viz._jit import njit
+
 __all__ = [
     "CartesianPath",
     "JointSegment",
@@ -109,6 +111,18 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
 
 
+@njit(cache=True, fastmath=False)
+def _segment(p0, dp, twist, s, ds, dds_t):  # type: ignore[no-untyped-def]
+    """(p0 + s dp (3,) [m], twist ds (6,), twist dds_t (6,)) of one segment at scaling s."""
+    x, xd, xdd = np.empty(3), np.empty(6), np.empty(6)
+    for k in range(3):
+        x[k] = p0[k] + s * dp[k]
+    for k in range(6):
+        xd[k] = twist[k] * ds
+        xdd[k] = twist[k] * dds_t
+    return x, xd, xdd
+
+
 @dataclass
 class CartesianPath:
     """A chain of 5th-order Cartesian segments through waypoints, each of duration t_f [s].
@@ -156,8 +170,9 @@ class CartesianPath:
         R0 = self.rotations[i]
         # world-frame rotation vector rv = R0 log(R0^T R1): R(s) = exp(s [rv]) R0
         R = _exp_so3(s * self._rotvec[i]) @ R0 if self._rotates[i] else R0.copy()
-        twist = self._twist[i]
-        return self.positions[i] + s * self._dp[i], R, twist * ds, twist * (dds / self.t_f)
+        x, xd, xdd = _segment(self.positions[i], self._dp[i], self._twist[i], s, ds,
+                              dds / self.t_f)  # fmt: skip
+        return x, R, xd, xdd
 
 
 def square_path(
