@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import threading
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -91,7 +92,11 @@ def test_force_and_position_along_the_chosen_axis(service: tuple[FakeService, st
     assert st.velocity == pytest.approx(0.5 / MASS * 0.1, rel=0.05)
     assert dev.stats().rtt_samples >= 90 and dev.stats().rtt_ms_p50 is not None
     dev.close()
-    assert fake.forces[-1]["z"] == 0.0  # closing sends zero force
+    # closing sends zero force; the fake service's thread records it when it has read it
+    deadline = time.monotonic() + 5.0
+    while fake.forces[-1]["z"] != 0.0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert fake.forces[-1]["z"] == 0.0
 
 
 def test_hand_mode_through_the_adapter(service: tuple[FakeService, str]) -> None:
