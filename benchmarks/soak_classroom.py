@@ -14,7 +14,9 @@ Origin) and an API client that changes k_e every 2 s. After ``--settle`` s it me
 ``--window`` s: every sandbox's tick lateness p99 (its runtime's published figure), frames per
 second per page client, the server's CPU (its process and children: user + system time over
 wall time, in cores) and its CPU per student (the difference over N), resident memory at the
-start and the end, and the errors (API answers other than 2xx, page clients refused or closed).
+start and the end, and the errors (API answers other than 2xx, page clients refused or closed);
+and the CPU of this process, the page and API clients, which share the machine with the server
+here where a class's browsers run on the students' own machines.
 """
 
 from __future__ import annotations
@@ -217,13 +219,14 @@ def run_classroom(n: int, window: float = 20.0, settle: float = 10.0) -> dict[st
         f0 = [p.frames for p in pages]
         u0 = [p.trace_updates for p in pages]
         res["rss_joined_mb"] = _rss_mb(proc.pid)  # every student in: the memory's baseline
-        t0, c0 = time.monotonic(), _cpu_s(proc.pid)
+        t0, c0, own0 = time.monotonic(), _cpu_s(proc.pid), time.process_time()
         samples = []
         while (left := window - (time.monotonic() - t0)) > 0:  # a memory sample a minute
             time.sleep(min(60.0, left))
             samples.append(round(_rss_mb(proc.pid), 1))
         dt = time.monotonic() - t0
         cores = (_cpu_s(proc.pid) - c0) / dt
+        res["clients_cpu_cores"] = (time.process_time() - own0) / dt
         res["rss_per_minute_mb"] = samples
         _, listed = _call("GET", f"{api}/api/sessions", teacher)
         p99 = [float(s.get("lateness_p99_ms") or 0.0) for s in listed or [] if s["id"] in sids]
@@ -333,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{res['rss_end_mb']:.0f} MB at the end ({res['rss_growth_pct']:+.1f} % over the "
           f"{window_min:.1f} min window)")  # fmt: skip
     print("errors:", json.dumps(res["errors"]))
+    print(f"the page and API clients (this process, on the same machine; a class's browsers run "
+          f"on the students' own) used {res['clients_cpu_cores']:.2f} cores")
     print(floor)
     return 0
 
