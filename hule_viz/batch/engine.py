@@ -62,7 +62,7 @@ from hule_viz.control.nal import TAYLOR_THETA
 from hule_viz.control.regressor import G0
 from hule_viz.sim.plant import Divergence
 
-__all__ = ["BatchOutcome", "append_rows", "measured_after", "run_sessions"]
+__all__ = ["BatchOutcome", "measured_after", "run_sessions"]
 
 log = logging.getLogger(__name__)
 
@@ -177,40 +177,27 @@ def safety_after(session: Any, n0: int) -> None:
 
 
 def measured_after(session: Any, n0: int) -> None:
-    """The running extremes ``Session.step`` keeps per period (the lowest measured energy
-    ``E_meas_min`` [J], the deepest measured penetration in contact ``delta_meas_peak`` [m]),
-    over the rows a batched trial kept from row ``n0`` on."""
+    """The extremes ``Session.step`` keeps (the lowest measured energy ``E_meas_min`` [J], the
+    deepest measured penetration in contact ``delta_meas_peak`` [m]) over rows n0 on."""
     tr = session.trace
-    if len(tr) <= n0:
-        return
-    table = tr.table()
-    E_meas = table[n0:, tr.channels["E_meas"]].ravel()
-    session.E_meas_min = min(session.E_meas_min, float(E_meas.min()))
-    if session.wall.enabled:  # in contact: the measured penetration > 0
-        delta = float(table[n0:, tr.channels["delta"]].max())
-        session.delta_meas_peak = max(session.delta_meas_peak, delta)
-
-
-def append_rows(trace: Any, rows: np.ndarray) -> None:
-    """Append ``rows`` (k, width) to a Trace as k commits would (:meth:`Trace.extend`)."""
-    trace.extend(rows)
+    if len(tr) > n0:
+        rows = tr.table()[n0:]
+        session.E_meas_min = min(session.E_meas_min, float(rows[:, tr.channels["E_meas"]].min()))
+        if session.wall.enabled:  # in contact: the measured penetration > 0
+            peak = float(rows[:, tr.channels["delta"]].max())
+            session.delta_meas_peak = max(session.delta_meas_peak, peak)
 
 
 def _serial_outcome(session: Any, why: str) -> BatchOutcome:
-    """Run ``session`` serially (:func:`_run_serial`) because of ``why``, timed."""
+    """``session.run()`` because of ``why``, timed; a controller error recorded as the Z-width
+    trial records it."""
     log.info("a session runs serially: %s", why)
     t0, c0 = time.perf_counter(), time.process_time()
-    _run_serial(session)
-    return BatchOutcome(False, why, time.perf_counter() - t0, time.process_time() - c0)
-
-
-def _run_serial(session: Any) -> None:
-    """``session.run()``, with a controller error recorded as the Z-width trial does."""
     try:
         session.run()
     except (ValueError, ArithmeticError) as exc:
-        session.diverged = True
-        session.reason = f"controller error: {exc}"
+        session.diverged, session.reason = True, f"controller error: {exc}"
+    return BatchOutcome(False, why, time.perf_counter() - t0, time.process_time() - c0)
 
 
 class _Lockstep(FusedLoop):
@@ -487,7 +474,7 @@ class _Lockstep(FusedLoop):
     def _flush(self, i: int) -> None:
         o = self.o
         k = int(o.ist[i, pk.I_NROWS])
-        append_rows(self.sessions[i].trace, self.rows[i, :k])
+        self.sessions[i].trace.extend(self.rows[i, :k])  # as k commits would
         o.ist[i, pk.I_NROWS] = 0
 
     def _end(self, i: int, code: int) -> None:

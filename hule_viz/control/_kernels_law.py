@@ -120,19 +120,25 @@ def vdc_law_into(  # type: ignore[no-untyped-def]
     )  # fmt: skip
     qd_r_prev[:] = qd_r
     # ---- adaptation (Lemma 1), NaturalAdaptation.step's kernel branch
+    if not frozen_rb and not _nal_step(C_rb, s_B, inv_g_rb, T):
+        return NAL_RB
+    if not frozen_act and not _nal_step(C_act, s_a, inv_g_act, T):
+        return NAL_ACT
+    return OK
+
+
+@njit(cache=True, fastmath=False)
+def _nal_step(C, s, inv_g, T):  # type: ignore[no-untyped-def]
+    """One step of Lemma 1 on the factors C (n, 4, 4) in place, signal s (n, 10), 1/gamma
+    (n,), period T [s]; False (C unchanged) where a step leaves the Taylor range."""
+    n = C.shape[0]
+    small = n <= NMAX
     C_new = (local1(_N16) if small else np.empty(16 * n))[: 16 * n].reshape((n, 4, 4))
     kg = (local1(NMAX) if small else np.empty(n))[:n]
-    if not frozen_rb:
-        for k in range(n):
-            kg[k] = (0.5 * T) * inv_g_rb[k]
-        if not nal_taylor_into(C_rb, s_B, kg, TAYLOR_THETA, C_new):
-            return NAL_RB
-        C_rb[:] = C_new
-    if not frozen_act:
-        for k in range(n):
-            kg[k] = (0.5 * T) * inv_g_act[k]
-        if not nal_taylor_into(C_act, s_a, kg, TAYLOR_THETA, C_new):
-            return NAL_ACT
-        C_act[:] = C_new
-    return OK
+    for k in range(n):
+        kg[k] = (0.5 * T) * inv_g[k]
+    if not nal_taylor_into(C, s, kg, TAYLOR_THETA, C_new):
+        return False
+    C[:] = C_new
+    return True
 
