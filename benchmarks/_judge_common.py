@@ -22,7 +22,8 @@ def _cmd(args: list[str], out: Path | None, reuse: bool) -> dict | None:
     """Run ``hule-viz ARGS`` (JSON on stdout), store it at OUT; with reuse, read OUT instead."""
     if reuse and out is not None and out.exists():
         return json.loads(out.read_text())
-    print(f"$ hule-viz {' '.join(args)}", file=sys.stderr, flush=True)
+    shown = [a.replace(f"{ROOT}/", "") for a in args]  # it runs in ROOT: relative paths
+    print(f"$ hule-viz {' '.join(shown)}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     p = subprocess.run(["hule-viz", *args], cwd=ROOT, capture_output=True, text=True)
     print(f"  ({time.perf_counter() - t0:.1f} s, exit {p.returncode})", file=sys.stderr, flush=True)
