@@ -115,7 +115,8 @@ def test_the_live_loop_runs_the_device_and_rearm_clears_its_fault(
         st = rt.submit("device", action="connect", url=url, mode="hand").result(10.0)
         assert st["connected"] and st["url"] == url and st["mode"] == "hand"
         # the loop steps the device: reports arrive, round trips are measured
-        _until(lambda: rt.state()["device"]["received"] > 200, 5.0)
+        # (the state first published after the connect may still be the one from before it)
+        _until(lambda: rt.state()["device"].get("received", 0) > 200, 5.0)
         dev = rt.state()["device"]
         assert dev["received"] > 200 and dev["device"]["mode"] == "hand"
         assert dev["rtt_ms_p50"] is not None and 0.0 < dev["rtt_ms_p50"] < 50.0

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from typing import Any
 
 __all__ = ["NARROW_ASPECT", "WIDE_ASPECT", "PanelLayout"]
@@ -64,15 +65,28 @@ class PanelLayout:
             camera.on_update(self._on_camera)
 
     def _two_columns(self) -> None:
-        self.gui.main_panel.dock_right()
-        self.gui.main_panel.set_width(MAIN_WIDTH)
-        self.panel.dock_left()
-        self.panel.set_width(TABS_WIDTH)
+        self._place(lambda: (self.gui.main_panel.dock_right(),
+                             self.gui.main_panel.set_width(MAIN_WIDTH),
+                             self.panel.dock_left(), self.panel.set_width(TABS_WIDTH)))  # fmt: skip
 
     def _one_column(self) -> None:
-        self.gui.main_panel.dock_right()
-        self.gui.main_panel.set_width(COLUMN_WIDTH)
-        self.panel.dock_below(self.gui.main_panel)
+        self._place(lambda: (self.gui.main_panel.dock_right(),
+                             self.gui.main_panel.set_width(COLUMN_WIDTH),
+                             self.panel.dock_below(self.gui.main_panel)))  # fmt: skip
+
+    @staticmethod
+    def _place(send: Callable[[], object], tries: int = 3) -> None:
+        """Send placement messages, again if Viser's queue raced: a camera callback runs on a
+        worker thread, and Viser's message buffer can then fail to wake its sender
+        ("deque mutated during iteration"); the placements are idempotent."""
+        for k in range(tries):
+            try:
+                send()
+                return
+            except RuntimeError:
+                if k == tries - 1:
+                    raise
+                log.debug("panel placement raced Viser's sender; sending it again")
 
     def observe(self, width: int, height: int) -> None:
         """One reading of the scene's size [device px]: switch layouts if it calls for it."""
