@@ -49,7 +49,7 @@ _WALL_ATTRS = frozenset((
 _VDC_ATTRS = frozenset((
     "B_d", "I_m_true", "K_D", "K_I", "K_d", "T", "X_r_dot", "_L_true", "_La_true", "_Sp",
     "_Xinv", "_axes", "_beta", "_cs", "_jids", "_place_R", "_place_p", "_s_B", "_s_a",
-    "_sincos", "_zero_n", "act", "data", "e_V",
+    "_sincos", "act", "data", "e_V",
     "e_a", "fid", "int_eV", "int_ea", "k_I", "k_d", "k_null", "lambda_joint", "model", "n",
     "p_T7", "phi_nominal", "phi_true", "qd_r_prev", "qdd_r", "rb", "robot", "use_kernels",
 ))  # fmt: skip

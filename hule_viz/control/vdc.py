@@ -174,7 +174,6 @@ class VdcController:
         self._Sp = np.zeros((self.n, 3, 3))
         chain = chain_of(self.model, robot.ee_frame)  # the joints' placements and axes
         self._place_R, self._place_p, self._axes = chain.place_R, chain.place_p, chain.axes
-        self._zero_n = np.zeros(self.n)
         self._s_B, self._s_a = np.zeros((self.n, 10)), np.zeros((self.n, 10))
         self._sincos = (np.zeros(self.n), np.zeros(self.n))
         self._tel = _Flows(robot, self.phi_true, self.I_m_true)
@@ -253,7 +252,7 @@ class VdcController:
             cs[1] = 1.0
         cs[0] = self.p_T7
         tau, s_B, s_a = np.empty(n), self._s_B, self._s_a
-        C_rb, C_act = self.rb.factor.copy(), self.act.factor.copy()
+        C_rb, C_act = self.rb.factor, self.act.factor  # stepped in place by the law
         sn, cn = self._sincos
         _kernels.sincos_into(meas.q, sn, cn)
         status = _kernels_law.vdc_law_into(
@@ -273,11 +272,11 @@ class VdcController:
         if status == _kernels_law.NAL_RB:  # the exact step of Lemma 1 in Python
             self.rb.step(s_B, self.T)
         elif not self.rb._frozen:
-            self.rb.set_factor(C_rb)
+            self.rb._invalidate()  # its factor moved in place
         if status != _kernels_law.OK:
             self.act.step(s_a, self.T)
         elif not self.act._frozen:
-            self.act.set_factor(C_act)
+            self.act._invalidate()
         return tau
 
     def _told(self, meas: Measurement, ref: Reference) -> None:
